@@ -1,0 +1,1 @@
+"""Common library of every TaPA service: key space, message schemas, codecs, bus helpers, config."""

@@ -1,0 +1,303 @@
+"""Bus helpers: sessions from config, typed request/reply, services with liveliness.
+
+A ``Service`` owns one Zenoh session, a liveliness token ``tapa/alive/<service>/<id>``
+and any number of queryables. Each queryable decodes and validates its request, runs the
+handler on a worker thread (so slow work never blocks Zenoh's own threads), and answers
+either with the handler's reply (plus any ``Progress`` partials it emitted) or with an
+``ErrorReply``. A bounded queue in front of the workers answers ``busy`` when full.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import os
+import queue
+import signal
+import socket
+import sys
+import threading
+import time
+import traceback
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass
+from typing import Any, TypeVar
+
+import zenoh
+
+from . import codec, keys
+from .config import BusConfig, RouterConfig
+from .errors import ErrorCode, TapaError
+from .schemas import Message, Progress
+
+log = logging.getLogger("tapa.bus")
+T = TypeVar("T")
+
+Emit = Callable[[Progress], None]
+Handler = Callable[..., Message]
+
+
+def zenoh_config(bus: BusConfig) -> zenoh.Config:
+    conf = zenoh.Config()
+    conf.insert_json5("mode", json.dumps(bus.mode))
+    conf.insert_json5("scouting/multicast/enabled", json.dumps(bus.multicast))
+    conf.insert_json5("connect/endpoints", json.dumps(bus.connect))
+    conf.insert_json5("listen/endpoints", json.dumps(bus.listen))
+    if bus.mode == "client":
+        # Zenoh itself waits (and retries) for the router up to this long at open.
+        conf.insert_json5("connect/timeout_ms", json.dumps(int(bus.connect_timeout_s * 1000)))
+    return conf
+
+
+def open_session(bus: BusConfig, what: str = "tapa") -> zenoh.Session:
+    """Open a session; a client waits (bounded) for its router and says so on stderr."""
+    if bus.mode == "client" and bus.connect:
+        log.info("%s: connecting to router at %s (waiting up to %.0f s)", what, ", ".join(bus.connect),
+                 bus.connect_timeout_s)
+    try:
+        return zenoh.open(zenoh_config(bus))
+    except zenoh.ZError as exc:
+        raise TapaError(
+            ErrorCode.UNAVAILABLE,
+            f"{what}: no Zenoh router reachable at {', '.join(bus.connect)} within "
+            f"{bus.connect_timeout_s:g} s (is the stack up? try 'tapa up'): {exc}",
+        ) from None
+
+
+def open_router(router: RouterConfig) -> zenoh.Session:
+    conf = zenoh.Config()
+    conf.insert_json5("mode", '"router"')
+    conf.insert_json5("scouting/multicast/enabled", json.dumps(router.multicast))
+    conf.insert_json5("listen/endpoints", json.dumps(router.listen))
+    if router.acl_file:
+        with open(router.acl_file) as fh:
+            conf.insert_json5("access_control", fh.read())
+    return zenoh.open(conf)
+
+
+# --- client side -----------------------------------------------------------------------
+
+
+def _payload(sample: Any) -> bytes:
+    return sample.payload.to_bytes() if sample.payload is not None else b""
+
+
+def request_stream(
+    session: zenoh.Session,
+    key: str,
+    message: Message,
+    reply_type: Any,
+    timeout: float = 30.0,
+    max_bytes: int = 1 << 28,
+) -> Iterator[Any]:
+    """Send ``message`` to ``key`` and yield every decoded reply (partials, then the final).
+
+    Raises ``TapaError`` for an error reply, and ``unavailable`` when nobody answered.
+    """
+    replies = session.get(
+        key,
+        payload=codec.encode(message),
+        encoding=zenoh.Encoding(codec.MSGPACK_ENCODING),
+        timeout=timeout,
+        consolidation=zenoh.ConsolidationMode.NONE,
+    )
+    answered = False
+    started = time.monotonic()
+    for reply in replies:
+        answered = True
+        if reply.ok is not None:
+            yield codec.decode(_payload(reply.ok), reply_type, max_bytes=max_bytes)
+        else:
+            raise codec.decode_error(_payload(reply.err))
+    if not answered:
+        waited = time.monotonic() - started
+        code = ErrorCode.TIMEOUT if waited >= timeout * 0.95 else ErrorCode.UNAVAILABLE
+        raise TapaError(code, f"no service answered {key} (waited {waited:.1f} s)", {"key": key})
+
+
+def request(session: zenoh.Session, key: str, message: Message, reply_type: type[T], timeout: float = 30.0,
+            on_progress: Emit | None = None, max_bytes: int = 1 << 28) -> T:
+    """Request/reply: returns the final reply of type ``reply_type``; Progress goes to ``on_progress``."""
+    final = None
+    stream_type = Progress | reply_type if reply_type is not Progress else Progress
+    for item in request_stream(session, key, message, stream_type, timeout, max_bytes):
+        if isinstance(item, Progress) and reply_type is not Progress:
+            if on_progress:
+                on_progress(item)
+        else:
+            final = item
+    if final is None:
+        raise TapaError(ErrorCode.INTERNAL, f"{key} sent progress but no final reply")
+    return final
+
+
+class LiveSet:
+    """Live instances under a liveliness prefix, kept current by a subscriber with history."""
+
+    def __init__(self, session: zenoh.Session, prefix: str = keys.ALIVE_ANY):
+        self._lock = threading.Lock()
+        self._alive: set[str] = set()
+        self._changed = threading.Condition(self._lock)
+        self._sub = session.liveliness().declare_subscriber(prefix, self._on_sample, history=True)
+
+    def _on_sample(self, sample: zenoh.Sample) -> None:
+        with self._changed:
+            if sample.kind == zenoh.SampleKind.PUT:
+                self._alive.add(str(sample.key_expr))
+            else:
+                self._alive.discard(str(sample.key_expr))
+            self._changed.notify_all()
+
+    def keys(self) -> set[str]:
+        with self._lock:
+            return set(self._alive)
+
+    def instances(self, service: str) -> list[str]:
+        prefix = f"tapa/alive/{service}/"
+        return sorted(k[len(prefix):] for k in self.keys() if k.startswith(prefix))
+
+    def wait_for(self, predicate: Callable[[set[str]], bool], timeout: float) -> bool:
+        deadline = time.monotonic() + timeout
+        with self._changed:
+            while not predicate(self._alive):
+                left = deadline - time.monotonic()
+                if left <= 0:
+                    return False
+                self._changed.wait(left)
+            return True
+
+    def close(self) -> None:
+        self._sub.undeclare()
+
+
+# --- server side -----------------------------------------------------------------------
+
+
+@dataclass
+class _Route:
+    key: str
+    request_type: Any
+    handler: Handler
+    max_bytes: int
+    streaming: bool
+    jobs: queue.Queue
+
+
+def default_instance_id() -> str:
+    return f"{socket.gethostname().split('.')[0]}-{os.getpid()}".replace("_", "-")
+
+
+class Service:
+    """A running process on the bus: session + liveliness token + queryables."""
+
+    def __init__(self, name: str, bus: BusConfig, instance: str | None = None):
+        self.name = name
+        self.instance = keys.check_chunk(instance or default_instance_id(), "instance id")
+        self.bus = bus
+        self.session = open_session(bus, f"{name}/{self.instance}")
+        self._stop = threading.Event()
+        self._routes: list[_Route] = []
+        self._queryables: list[Any] = []
+        self._threads: list[threading.Thread] = []
+        self._token = None
+
+    def queryable(self, key: str, request_type: Any, handler: Handler, *, workers: int = 2,
+                  queue_size: int = 64, max_bytes: int = codec.DEFAULT_MAX_BYTES, streaming: bool = False) -> None:
+        """Serve ``key``. ``handler(request, key)`` or, with ``streaming``, ``handler(request, key, emit)``."""
+        route = _Route(key, request_type, handler, max_bytes, streaming, queue.Queue(maxsize=queue_size))
+        self._routes.append(route)
+        self._queryables.append(self.session.declare_queryable(key, lambda q, r=route: self._accept(r, q)))
+        for n in range(workers):
+            t = threading.Thread(target=self._work, args=(route,), name=f"{self.name}:{key}:{n}", daemon=True)
+            t.start()
+            self._threads.append(t)
+
+    def _accept(self, route: _Route, query: zenoh.Query) -> None:
+        try:
+            route.jobs.put_nowait(query)
+        except queue.Full:
+            self._reply_error(query, "msgpack", TapaError(
+                ErrorCode.BUSY, f"{self.name} is busy: {route.jobs.maxsize} requests already queued, retry later"))
+            query.drop()
+
+    def _work(self, route: _Route) -> None:
+        while not self._stop.is_set():
+            try:
+                query = route.jobs.get(timeout=0.2)
+            except queue.Empty:
+                continue
+            try:
+                self._serve(route, query)
+            finally:
+                query.drop()
+
+    def _serve(self, route: _Route, query: zenoh.Query) -> None:
+        fmt: codec.Format = "msgpack"
+        key = str(query.key_expr)
+        try:
+            fmt = codec.format_of(str(query.encoding) if query.encoding is not None else "")
+            data = query.payload.to_bytes() if query.payload is not None else b""
+            if not data:
+                raise TapaError(ErrorCode.MALFORMED, f"empty payload: {key} needs a request message")
+            request_msg = codec.decode(data, route.request_type, fmt, route.max_bytes)
+            if route.streaming:
+                def emit(progress: Progress) -> None:
+                    query.reply(key, codec.encode(progress, fmt), encoding=zenoh.Encoding(codec.mime_of(fmt)))
+                result = route.handler(request_msg, key, emit)
+            else:
+                result = route.handler(request_msg, key)
+            query.reply(key, codec.encode(result, fmt), encoding=zenoh.Encoding(codec.mime_of(fmt)))
+        except TapaError as exc:
+            log.info("%s: %s -> %s", self.name, key, exc)
+            self._reply_error(query, fmt, exc)
+        except Exception as exc:  # a bug must not kill the service: log it, answer, go on
+            log.error("%s: internal error on %s\n%s", self.name, key, traceback.format_exc())
+            self._reply_error(query, fmt, TapaError(ErrorCode.INTERNAL, f"{type(exc).__name__}: {exc}"))
+
+    @staticmethod
+    def _reply_error(query: zenoh.Query, fmt: codec.Format, exc: TapaError) -> None:
+        try:
+            query.reply_err(codec.encode(codec.error_reply(exc), fmt), encoding=zenoh.Encoding(codec.mime_of(fmt)))
+        except zenoh.ZError:
+            log.warning("could not send error reply (query gone?)")
+
+    def announce(self) -> None:
+        """Declare the liveliness token: call once every queryable is declared."""
+        self._token = self.session.liveliness().declare_token(keys.alive(self.name, self.instance))
+        log.info("%s/%s alive", self.name, self.instance)
+
+    def stop(self) -> None:
+        self._stop.set()
+
+    def run(self) -> None:
+        """Announce, then block until SIGTERM/SIGINT or ``stop()``; always closes the session."""
+        for sig in (signal.SIGTERM, signal.SIGINT):
+            signal.signal(sig, lambda *_: self._stop.set())
+        try:
+            self.announce()
+            while not self._stop.wait(0.2):
+                pass
+        finally:
+            self.close()
+
+    def close(self) -> None:
+        self._stop.set()
+        if self._token is not None:
+            self._token.undeclare()
+            self._token = None
+        for q in self._queryables:
+            q.undeclare()
+        self._queryables.clear()
+        for t in self._threads:
+            t.join(timeout=2.0)
+        self.session.close()
+        log.info("%s/%s stopped", self.name, self.instance)
+
+
+def setup_logging(verbose: bool = False) -> None:
+    """Log to stderr (progress and diagnostics never go to stdout)."""
+    logging.basicConfig(
+        level=logging.DEBUG if verbose else logging.INFO,
+        stream=sys.stderr,
+        format="%(asctime)s %(levelname)s %(name)s: %(message)s",
+    )

@@ -1,0 +1,96 @@
+"""Wire codecs: msgpack by default, JSON when the Zenoh encoding of a query says so.
+
+Decoding never raises anything but ``TapaError`` with a code from ``ErrorCode``, so a
+service can always turn bad input into an error reply and keep serving.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Literal, TypeVar
+
+import msgspec
+
+from .errors import ErrorCode, TapaError
+from .schemas import SCHEMA_VERSION, ErrorReply
+
+Format = Literal["msgpack", "json"]
+T = TypeVar("T")
+
+MSGPACK_ENCODING = "application/msgpack"
+JSON_ENCODING = "application/json"
+
+DEFAULT_MAX_BYTES = 1 << 20
+
+_msgpack_encoder = msgspec.msgpack.Encoder()
+_json_encoder = msgspec.json.Encoder()
+
+
+class _Envelope(msgspec.Struct):
+    v: int = -1
+
+
+def format_of(encoding: str | None) -> Format:
+    """Map a Zenoh encoding string to a wire format; empty or unknown-but-binary -> msgpack."""
+    text = (encoding or "").split(";")[0].strip().lower()
+    if text in ("application/json", "text/json", "text/plain"):
+        return "json"
+    if text in ("", "zenoh/bytes", "application/msgpack", "application/x-msgpack"):
+        return "msgpack"
+    raise TapaError(
+        ErrorCode.UNSUPPORTED_ENCODING,
+        f"encoding {text!r} is not supported: send application/msgpack or application/json",
+    )
+
+
+def mime_of(fmt: Format) -> str:
+    return JSON_ENCODING if fmt == "json" else MSGPACK_ENCODING
+
+
+def encode(message: Any, fmt: Format = "msgpack") -> bytes:
+    if fmt == "json":
+        return _json_encoder.encode(message)
+    return _msgpack_encoder.encode(message)
+
+
+def decode(data: bytes, kind: type[T], fmt: Format = "msgpack", max_bytes: int = DEFAULT_MAX_BYTES) -> T:
+    """Decode and validate ``data`` as ``kind`` (a Message class or a union of them)."""
+    if len(data) > max_bytes:
+        raise TapaError(
+            ErrorCode.TOO_LARGE,
+            f"payload of {len(data)} bytes is over the limit of {max_bytes} bytes",
+            {"size": len(data), "limit": max_bytes},
+        )
+    module = msgspec.json if fmt == "json" else msgspec.msgpack
+    try:
+        envelope = module.decode(data, type=_Envelope)
+    except msgspec.ValidationError as exc:
+        raise TapaError(ErrorCode.INVALID, f"message is not an object with an integer 'v': {exc}") from None
+    except msgspec.DecodeError as exc:
+        raise TapaError(ErrorCode.MALFORMED, f"payload is not valid {fmt}: {exc}") from None
+    if envelope.v != SCHEMA_VERSION:
+        raise TapaError(
+            ErrorCode.VERSION,
+            f"schema version {envelope.v} is not supported; this service speaks v{SCHEMA_VERSION}"
+            if envelope.v != -1
+            else "message has no schema version field 'v'",
+            {"got": envelope.v, "want": SCHEMA_VERSION},
+        )
+    try:
+        return module.decode(data, type=kind)
+    except msgspec.ValidationError as exc:
+        raise TapaError(ErrorCode.INVALID, f"invalid message: {exc}") from None
+    except msgspec.DecodeError as exc:
+        raise TapaError(ErrorCode.MALFORMED, f"payload is not valid {fmt}: {exc}") from None
+
+
+def error_reply(error: TapaError) -> ErrorReply:
+    return ErrorReply(code=str(error.code), message=error.message, details=error.details)
+
+
+def decode_error(data: bytes, fmt: Format = "msgpack") -> TapaError:
+    """Turn an error reply's payload back into a TapaError (tolerating garbage)."""
+    try:
+        reply = decode(data, ErrorReply, fmt, max_bytes=1 << 24)
+    except TapaError as exc:
+        return TapaError(ErrorCode.MALFORMED, f"unreadable error reply: {exc.message}")
+    return TapaError(reply.code, reply.message, reply.details)

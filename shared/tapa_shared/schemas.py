@@ -1,0 +1,296 @@
+"""Typed, versioned messages for every key of the key space (see ``keys.py``).
+
+Every message is a msgspec Struct carrying ``v`` (schema version) and ``type`` (its class
+name, the tag of tagged unions); on the wire it is msgpack, or JSON where a client asks for
+it. Unknown fields are rejected so that a misspelt option is an error, not a silent default.
+"""
+
+from __future__ import annotations
+
+from typing import Annotated, Literal
+
+import msgspec
+from msgspec import Meta
+
+SCHEMA_VERSION = 1
+
+ATOMIC_ACTIONS = (
+    "Grasp",
+    "Release",
+    "Lift",
+    "Place",
+    "Rotate",
+    "Push",
+    "Pull",
+    "Align",
+    "Press",
+    "Pour",
+    "Move",
+)
+
+RoomType = Literal["Kitchen", "LivingRoom", "Bedroom", "Bathroom"]
+ImageEncoding = Literal["raw", "png", "jpeg"]
+PixelType = Literal["uint8", "uint16", "int32", "float32"]
+Channel = Literal["rgb", "depth", "mask"]
+
+Pixels = Annotated[int, Meta(ge=1, le=4096)]
+SceneId = Annotated[str, Meta(min_length=1, max_length=64, pattern=r"^[A-Za-z0-9_.\-]+$")]
+ObjectName = Annotated[str, Meta(min_length=1, max_length=128)]
+Seed = Annotated[int, Meta(ge=0, le=2**31 - 1)]
+
+
+class Message(msgspec.Struct, kw_only=True, tag_field="type", tag=True, forbid_unknown_fields=True):
+    v: int = SCHEMA_VERSION
+
+
+class ErrorReply(Message):
+    code: str
+    message: str
+    details: dict = {}
+
+
+class Progress(Message):
+    """One step of long work, sent as a partial reply before the final one."""
+
+    stage: str
+    done: int = 0
+    total: int = 0
+    message: str = ""
+    data: dict = {}
+
+
+# --- simulator -------------------------------------------------------------------------
+
+
+class Pose(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
+    x: float
+    z: float
+    rotation: float = 0.0  # yaw in degrees, AI2-THOR's agent rotation.y
+    horizon: float = 0.0  # camera pitch in degrees, positive looks down (AI2-THOR)
+
+
+class SceneInfo(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
+    scene: str
+    room: RoomType
+
+
+class ScenesRequest(Message):
+    pass
+
+
+class ScenesReply(Message):
+    scenes: list[SceneInfo]
+
+
+class VocabularyRequest(Message):
+    pass
+
+
+class VocabularyReply(Message):
+    rooms: dict[str, list[str]]
+
+
+class ReachableRequest(Message):
+    grid: Annotated[float, Meta(gt=0.0, le=5.0)] = 0.25
+
+
+class ReachableReply(Message):
+    scene: str
+    room: RoomType
+    grid: float
+    positions: list[tuple[float, float]]  # (x, z) in metres
+    start: Pose
+
+
+class Image(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
+    encoding: ImageEncoding
+    width: Pixels
+    height: Pixels
+    channels: Annotated[int, Meta(ge=1, le=4)]
+    dtype: PixelType = "uint8"
+    data: bytes
+
+
+class FrameRequest(Message):
+    pose: Pose
+    width: Pixels = 320
+    height: Pixels = 240
+    fov: Annotated[float, Meta(gt=1.0, lt=179.0)] = 90.0
+    include: list[Channel] = msgspec.field(default_factory=lambda: ["rgb"])
+    encoding: ImageEncoding = "raw"
+
+
+class FrameReply(Message):
+    scene: str
+    pose: Pose
+    rgb: Image | None = None
+    depth: Image | None = None  # float32 metres
+    mask: Image | None = None  # int32 instance index per pixel, -1 for none
+    instances: dict[int, str] = {}  # instance index -> AI2-THOR objectId
+    visible: list[str] = []  # objectIds visible by AI2-THOR's rule (pixels and distance)
+
+
+class ObjectInfo(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
+    object_id: str
+    object_type: str
+    position: tuple[float, float, float]
+    size: tuple[float, float, float]
+    pickupable: bool = False
+    openable: bool = False
+    toggleable: bool = False
+    sliceable: bool = False
+    receptacle: bool = False
+    parents: list[str] = []
+
+
+class TruthRequest(Message):
+    pass
+
+
+class TruthReply(Message):
+    """Ground truth: for evaluation only, never for planning."""
+
+    scene: str
+    room: RoomType
+    objects: list[ObjectInfo]
+
+
+# --- detector --------------------------------------------------------------------------
+
+
+class Detection(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
+    label: str
+    score: Annotated[float, Meta(ge=0.0, le=1.0)]
+    box: tuple[float, float, float, float]  # x0, y0, x1, y1 in pixels
+
+
+class DetectRequest(Message):
+    frame_id: str
+    image: Image
+    vocabulary: Annotated[list[ObjectName], Meta(min_length=1, max_length=2048)]
+    mask: Image | None = None
+    instances: dict[int, str] = {}
+    room: RoomType | None = None
+    seed: Seed = 0
+
+
+class DetectReply(Message):
+    frame_id: str
+    replica: str
+    backend: str
+    detections: list[Detection]
+
+
+# --- explorer --------------------------------------------------------------------------
+
+Strategy = Literal["traversal", "random", "centre", "blockwise"]
+
+
+class ExploreParams(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
+    grid: Annotated[float, Meta(gt=0.0, le=5.0)] = 0.75
+    ratio: Annotated[float, Meta(gt=0.0, le=100.0)] = 1.0  # percent of grid points (random)
+    rotation: Annotated[int, Meta(gt=0, le=360)] = 60  # unit angle D in degrees
+    horizon: Annotated[float, Meta(ge=-90.0, le=90.0)] = 30.0
+    width: Pixels = 320
+    height: Pixels = 240
+    max_k: Annotated[int, Meta(ge=1, le=64)] = 12
+    seed: Seed = 0
+
+
+class ExploreRequest(Message):
+    scene: SceneId
+    strategy: Strategy = "blockwise"
+    params: ExploreParams = msgspec.field(default_factory=ExploreParams)
+
+
+class ObjectEvidence(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
+    name: str
+    views: int
+    best_score: float
+
+
+class ExploreReply(Message):
+    scene: str
+    room: RoomType
+    strategy: Strategy
+    params: ExploreParams
+    poses: list[Pose]
+    n_images: int
+    objects: list[ObjectEvidence]
+    timings: dict[str, float] = {}
+
+
+# --- planner ---------------------------------------------------------------------------
+
+
+class PlanOptions(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
+    seed: Seed = 0
+    grammar: bool = True
+    max_steps: Annotated[int, Meta(ge=1, le=15)] = 15
+    temperature: Annotated[float, Meta(ge=0.0, le=2.0)] = 0.0
+    max_tokens: Annotated[int, Meta(ge=16, le=2048)] = 512
+
+
+class PlanRequest(Message):
+    instruction: Annotated[str, Meta(max_length=100_000)]
+    objects: Annotated[list[ObjectName], Meta(max_length=512)]
+    options: PlanOptions = msgspec.field(default_factory=PlanOptions)
+
+
+class PlanStep(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
+    index: int
+    action: str
+    targets: list[str]
+    text: str
+
+
+class PlanReply(Message):
+    instruction: str
+    objects: list[str]
+    steps: list[PlanStep]
+    raw: str
+    model: str
+    seed: int
+    grammar: bool
+    unknown_targets: list[str] = []
+    prompt_tokens: int = 0
+    completion_tokens: int = 0
+    timings: dict[str, float] = {}
+
+
+# --- gateway ---------------------------------------------------------------------------
+
+
+class GatewayPlanRequest(Message):
+    instruction: Annotated[str, Meta(max_length=100_000)]
+    scene: SceneId | None = None
+    objects: Annotated[list[ObjectName], Meta(max_length=512)] | None = None
+    strategy: Strategy = "blockwise"
+    params: ExploreParams = msgspec.field(default_factory=ExploreParams)
+    options: PlanOptions = msgspec.field(default_factory=PlanOptions)
+    refresh: bool = False  # explore again even if the scene has a stored object list
+
+
+class GatewayPlanReply(Message):
+    request_id: str
+    scene: str | None
+    objects: list[str]
+    plan: PlanReply
+    explore: ExploreReply | None = None
+    timings: dict[str, float] = {}
+
+
+class SceneObjectsRequest(Message):
+    pass
+
+
+class SceneObjectsReply(Message):
+    scene: str
+    strategy: str
+    objects: list[str]
+    created_at: float
+
+
+PlanStream = Progress | PlanReply
+ExploreStream = Progress | ExploreReply
+GatewayPlanStream = Progress | GatewayPlanReply

@@ -52,8 +52,9 @@ def zenoh_config(bus: BusConfig) -> zenoh.Config:
 def open_session(bus: BusConfig, what: str = "tapa") -> zenoh.Session:
     """Open a session; a client waits (bounded) for its router and says so on stderr."""
     if bus.mode == "client" and bus.connect:
-        log.info("%s: connecting to router at %s (waiting up to %.0f s)", what, ", ".join(bus.connect),
-                 bus.connect_timeout_s)
+        log.info(
+            "%s: connecting to router at %s (waiting up to %.0f s)", what, ", ".join(bus.connect), bus.connect_timeout_s
+        )
     try:
         return zenoh.open(zenoh_config(bus))
     except zenoh.ZError as exc:
@@ -115,8 +116,15 @@ def request_stream(
         raise TapaError(code, f"no service answered {key} (waited {waited:.1f} s)", {"key": key})
 
 
-def request(session: zenoh.Session, key: str, message: Message, reply_type: type[T], timeout: float = 30.0,
-            on_progress: Emit | None = None, max_bytes: int = 1 << 28) -> T:
+def request(
+    session: zenoh.Session,
+    key: str,
+    message: Message,
+    reply_type: type[T],
+    timeout: float = 30.0,
+    on_progress: Emit | None = None,
+    max_bytes: int = 1 << 28,
+) -> T:
     """Request/reply: returns the final reply of type ``reply_type``; Progress goes to ``on_progress``."""
     final = None
     stream_type = Progress | reply_type if reply_type is not Progress else Progress
@@ -154,7 +162,7 @@ class LiveSet:
 
     def instances(self, service: str) -> list[str]:
         prefix = f"tapa/alive/{service}/"
-        return sorted(k[len(prefix):] for k in self.keys() if k.startswith(prefix))
+        return sorted(k[len(prefix) :] for k in self.keys() if k.startswith(prefix))
 
     def wait_for(self, predicate: Callable[[set[str]], bool], timeout: float) -> bool:
         deadline = time.monotonic() + timeout
@@ -201,8 +209,17 @@ class Service:
         self._threads: list[threading.Thread] = []
         self._token = None
 
-    def queryable(self, key: str, request_type: Any, handler: Handler, *, workers: int = 2,
-                  queue_size: int = 64, max_bytes: int = codec.DEFAULT_MAX_BYTES, streaming: bool = False) -> None:
+    def queryable(
+        self,
+        key: str,
+        request_type: Any,
+        handler: Handler,
+        *,
+        workers: int = 2,
+        queue_size: int = 64,
+        max_bytes: int = codec.DEFAULT_MAX_BYTES,
+        streaming: bool = False,
+    ) -> None:
         """Serve ``key``. ``handler(request, key)`` or, with ``streaming``, ``handler(request, key, emit)``."""
         route = _Route(key, request_type, handler, max_bytes, streaming, queue.Queue(maxsize=queue_size))
         self._routes.append(route)
@@ -216,8 +233,13 @@ class Service:
         try:
             route.jobs.put_nowait(query)
         except queue.Full:
-            self._reply_error(query, "msgpack", TapaError(
-                ErrorCode.BUSY, f"{self.name} is busy: {route.jobs.maxsize} requests already queued, retry later"))
+            self._reply_error(
+                query,
+                "msgpack",
+                TapaError(
+                    ErrorCode.BUSY, f"{self.name} is busy: {route.jobs.maxsize} requests already queued, retry later"
+                ),
+            )
             query.drop()
 
     def _work(self, route: _Route) -> None:
@@ -241,8 +263,10 @@ class Service:
                 raise TapaError(ErrorCode.MALFORMED, f"empty payload: {key} needs a request message")
             request_msg = codec.decode(data, route.request_type, fmt, route.max_bytes)
             if route.streaming:
+
                 def emit(progress: Progress) -> None:
                     query.reply(key, codec.encode(progress, fmt), encoding=zenoh.Encoding(codec.mime_of(fmt)))
+
                 result = route.handler(request_msg, key, emit)
             else:
                 result = route.handler(request_msg, key)

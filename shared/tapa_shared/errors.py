@@ -12,6 +12,7 @@ class ErrorCode(StrEnum):
     TOO_LARGE = "too_large"  # payload over the configured size limit
     UNSUPPORTED_ENCODING = "unsupported_encoding"
     UNKNOWN_SCENE = "unknown_scene"
+    NOT_FOUND = "not_found"  # no such stored record (plan id, scene object list)
     UNKNOWN_ACTION = "unknown_action"
     UNREACHABLE = "unreachable"
     BAD_IMAGE = "bad_image"

@@ -11,6 +11,7 @@
 | tapa/detector/<replica>/detect   | queryable  | DetectRequest -> DetectReply                       |
 | tapa/planner/plan                | queryable  | PlanRequest -> Progress* then PlanReply            |
 | tapa/plan                        | queryable  | GatewayPlanRequest -> Progress* then GatewayPlanReply |
+| tapa/explore                     | queryable  | ExploreRequest -> Progress* then ExploreReply (gateway, stored) |
 | tapa/scenes/<scene>/objects      | queryable  | SceneObjectsRequest -> SceneObjectsReply (gateway) |
 | tapa/alive/<service>/<id>        | liveliness | token held by every running process                |
 
@@ -37,6 +38,7 @@ DETECTOR_DETECT_ANY = "tapa/detector/*/detect"
 PLANNER_PLAN = "tapa/planner/plan"
 
 GATEWAY_PLAN = "tapa/plan"
+GATEWAY_EXPLORE = "tapa/explore"
 SCENE_OBJECTS_ANY = "tapa/scenes/*/objects"
 
 ALIVE_ANY = "tapa/alive/**"

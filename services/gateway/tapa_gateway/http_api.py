@@ -1,0 +1,284 @@
+"""The gateway's HTTP API (FastAPI): the same jobs as the Zenoh API, plus the web page.
+
+Request bodies are decoded by the project's msgspec schemas (one source of truth); their
+JSON Schemas are put into the OpenAPI document so generated clients and fuzzers see them.
+"""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+from typing import Any
+
+import msgspec
+from fastapi import FastAPI, Query, Request
+from fastapi.responses import FileResponse, JSONResponse
+from fastapi.staticfiles import StaticFiles
+from sse_starlette.sse import EventSourceResponse
+from starlette.concurrency import run_in_threadpool
+from tapa_shared import bus, codec, keys
+from tapa_shared.errors import ErrorCode, TapaError
+from tapa_shared.schemas import (
+    ErrorReply,
+    ExploreParams,
+    ExploreReply,
+    ExploreRequest,
+    GatewayPlanReply,
+    GatewayPlanRequest,
+    Progress,
+    ScenesReply,
+    ScenesRequest,
+    Strategy,
+)
+
+from .config import GatewayConfig
+from .jobs import Job, JobManager
+
+WEB_DIR = Path(__file__).parent / "web"
+
+STATUS_OF_CODE = {
+    ErrorCode.MALFORMED: 400,
+    ErrorCode.INVALID: 422,
+    ErrorCode.VERSION: 422,
+    ErrorCode.TOO_LARGE: 413,
+    ErrorCode.UNSUPPORTED_ENCODING: 415,
+    ErrorCode.UNKNOWN_SCENE: 404,
+    ErrorCode.NOT_FOUND: 404,
+    ErrorCode.UNREACHABLE: 422,
+    ErrorCode.BUSY: 503,
+    ErrorCode.UNAVAILABLE: 503,
+    ErrorCode.TIMEOUT: 504,
+}
+
+_ERROR = {
+    "description": "Error",
+    "content": {"application/json": {"schema": {"$ref": "#/components/schemas/ErrorReply"}}},
+}
+COMMON_ERRORS: dict[int | str, dict[str, Any]] = {
+    400: _ERROR,
+    401: _ERROR,
+    404: _ERROR,
+    413: _ERROR,
+    415: _ERROR,
+    422: _ERROR,
+    500: _ERROR,
+    503: _ERROR,
+    504: _ERROR,
+}
+
+
+class ExploreBody(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
+    strategy: Strategy = "blockwise"
+    params: ExploreParams = msgspec.field(default_factory=ExploreParams)
+
+
+def _schema_ref(name: str) -> dict[str, Any]:
+    return {"$ref": f"#/components/schemas/{name}"}
+
+
+def _body(name: str) -> dict[str, Any]:
+    return {"requestBody": {"required": True, "content": {"application/json": {"schema": _schema_ref(name)}}}}
+
+
+def _ok(name: str, status: int = 200, description: str = "OK") -> dict[int | str, dict[str, Any]]:
+    return {
+        status: {"description": description, "content": {"application/json": {"schema": _schema_ref(name)}}},
+        **COMMON_ERRORS,
+    }
+
+
+def error_response(exc: TapaError) -> JSONResponse:
+    status = STATUS_OF_CODE.get(exc.code, 500)
+    body = msgspec.to_builtins(codec.error_reply(exc))
+    match = re.search(r"at `\$\.([^`]+)`", exc.message)
+    if match:
+        body["details"] = {**body["details"], "field": match.group(1)}
+    return JSONResponse(body, status_code=status)
+
+
+def create_app(manager: JobManager, config: GatewayConfig) -> FastAPI:
+    app = FastAPI(
+        title="TaPA gateway",
+        version="1.0.0",
+        description="Embodied task planning: explore a scene, detect its objects, plan with grounded targets.",
+    )
+    session = manager.session
+
+    @app.exception_handler(TapaError)
+    async def _tapa_error(_: Request, exc: TapaError) -> JSONResponse:
+        return error_response(exc)
+
+    @app.middleware("http")
+    async def _guard(request: Request, call_next):
+        if config.api_token and request.url.path.startswith("/v1/"):
+            if request.headers.get("authorization", "") != f"Bearer {config.api_token}":
+                return error_response(TapaError("unauthorized", "missing or wrong API token (Authorization: Bearer)"))
+        length = request.headers.get("content-length")
+        if length and length.isdigit() and int(length) > config.max_request_bytes:
+            return error_response(TapaError(ErrorCode.TOO_LARGE, f"request body over {config.max_request_bytes} bytes"))
+        return await call_next(request)
+
+    async def decode_body(request: Request, kind):
+        ctype = request.headers.get("content-type", "application/json").split(";")[0].strip().lower()
+        if ctype not in ("application/json", ""):
+            raise TapaError(ErrorCode.UNSUPPORTED_ENCODING, f"content type {ctype!r} is not supported: send JSON")
+        data = await request.body()
+        if len(data) > config.max_request_bytes:
+            raise TapaError(ErrorCode.TOO_LARGE, f"request body over {config.max_request_bytes} bytes")
+        if not data.strip():
+            raise TapaError(ErrorCode.MALFORMED, "request body is empty: send a JSON object")
+        try:
+            raw = msgspec.json.decode(data)
+        except msgspec.DecodeError as exc:
+            raise TapaError(ErrorCode.MALFORMED, f"request body is not valid JSON: {exc}") from None
+        if not isinstance(raw, dict):
+            raise TapaError(ErrorCode.INVALID, "request body must be a JSON object")
+        raw.setdefault("v", 1)  # HTTP clients may leave the schema version out
+        return codec.decode(msgspec.json.encode(raw), kind, "json", config.max_request_bytes)
+
+    def job_events(job: Job):
+        for event in job.stream():
+            yield {"event": event.__class__.__name__, "data": codec.encode(event, "json").decode()}
+
+    async def finish(job: Job, status: int = 200) -> JSONResponse:
+        final = await run_in_threadpool(job.result)
+        if isinstance(final, ErrorReply):
+            return error_response(TapaError(final.code, final.message, final.details))
+        return JSONResponse(msgspec.to_builtins(final), status_code=status)
+
+    @app.post(
+        "/v1/plans",
+        responses={**_ok("GatewayPlanReply"), 202: {"description": "Accepted"}},
+        openapi_extra=_body("GatewayPlanRequest"),
+        summary="Plan for an instruction",
+    )
+    async def create_plan(
+        request: Request,
+        wait: bool = Query(True, description="Wait for the plan."),
+        stream: bool = Query(False, description="Stream progress as server-sent events."),
+    ):
+        plan_request = await decode_body(request, GatewayPlanRequest)
+        job = manager.submit(plan_request)
+        if stream:
+            return EventSourceResponse(job_events(job))
+        if not wait:
+            return JSONResponse(
+                {
+                    "id": job.id,
+                    "status": "accepted",
+                    "links": {"self": f"/v1/plans/{job.id}", "events": f"/v1/plans/{job.id}/events"},
+                },
+                status_code=202,
+            )
+        return await finish(job)
+
+    @app.get(
+        "/v1/plans/{plan_id}",
+        responses={200: {"description": "The stored request"}, **COMMON_ERRORS},
+        summary="A plan request as stored",
+    )
+    async def get_plan(plan_id: str):
+        row = manager.store.get(plan_id)
+        if row is None:
+            raise TapaError(ErrorCode.NOT_FOUND, f"no plan request with id {plan_id!r}")
+        return JSONResponse(row)
+
+    @app.get(
+        "/v1/plans/{plan_id}/events",
+        responses={200: {"description": "Server-sent events", "content": {"text/event-stream": {}}}, **COMMON_ERRORS},
+        summary="Progress events of a plan",
+    )
+    async def plan_events(plan_id: str):
+        job = manager.get(plan_id)
+        if job is None:
+            row = manager.store.get(plan_id)
+            if row is None:
+                raise TapaError(ErrorCode.NOT_FOUND, f"no plan request with id {plan_id!r}")
+            final = row["plan"] or {"code": row["error_code"], "message": row["error_message"]}
+
+            def stored():
+                yield {
+                    "event": "GatewayPlanReply" if row["plan"] else "ErrorReply",
+                    "data": msgspec.json.encode(final).decode(),
+                }
+
+            return EventSourceResponse(stored())
+        return EventSourceResponse(job_events(job))
+
+    @app.get("/v1/history", responses={200: {"description": "Recent plan requests"}, **COMMON_ERRORS})
+    async def history(limit: int = Query(20, ge=1, le=1000)):
+        return JSONResponse(manager.store.history(limit))
+
+    @app.get("/v1/scenes", responses=_ok("ScenesReply"), summary="Scenes the simulator offers")
+    async def scenes():
+        manager.require("sim")
+        reply = await run_in_threadpool(bus.request, session, keys.SIM_SCENES, ScenesRequest(), ScenesReply, 10.0)
+        return JSONResponse(msgspec.to_builtins(reply))
+
+    @app.post(
+        "/v1/scenes/{scene}/explore",
+        responses=_ok("ExploreReply"),
+        openapi_extra=_body("ExploreBody"),
+        summary="Explore a scene and store its object list",
+    )
+    async def explore(scene: str, request: Request):
+        _check_scene(scene)
+        body = await decode_body(request, ExploreBody)
+        job = manager.submit(ExploreRequest(scene=scene, strategy=body.strategy, params=body.params))
+        return await finish(job)
+
+    @app.get(
+        "/v1/scenes/{scene}/objects",
+        responses={200: {"description": "The latest object list"}, **COMMON_ERRORS},
+        summary="The latest stored object list of a scene",
+    )
+    async def scene_objects(scene: str):
+        _check_scene(scene)
+        stored = manager.store.latest_scene_objects(scene)
+        if stored is None:
+            raise TapaError(ErrorCode.NOT_FOUND, f"no object list stored for {scene} yet: explore it first")
+        return JSONResponse(
+            {
+                "scene": scene,
+                "strategy": stored.strategy,
+                "objects": stored.objects,
+                "created_at": stored.created_at,
+                "poses": stored.explore.get("poses", []),
+            }
+        )
+
+    @app.get("/healthz", responses={200: {"description": "Which services are alive"}, **COMMON_ERRORS})
+    async def healthz():
+        alive = {s: manager.live.instances(s) for s in ("router", "sim", "detector", "explorer", "planner")}
+        status = "ok" if all(alive.values()) else "degraded"
+        return JSONResponse({"status": status, "services": alive})
+
+    @app.get("/", include_in_schema=False)
+    async def index():
+        return FileResponse(WEB_DIR / "index.html")
+
+    app.mount("/static", StaticFiles(directory=WEB_DIR), name="static")
+
+    def openapi() -> dict[str, Any]:
+        if app.openapi_schema:
+            return app.openapi_schema
+        from fastapi.openapi.utils import get_openapi
+
+        schema = get_openapi(title=app.title, version=app.version, description=app.description, routes=app.routes)
+        _, defs = msgspec.json.schema_components(
+            [GatewayPlanRequest, GatewayPlanReply, ExploreBody, ExploreReply, ScenesReply, ErrorReply, Progress],
+            ref_template="#/components/schemas/{name}",
+        )
+        schema.setdefault("components", {}).setdefault("schemas", {}).update(defs)
+        app.openapi_schema = schema
+        return schema
+
+    app.openapi = openapi  # type: ignore[method-assign]
+    return app
+
+
+def _check_scene(scene: str) -> None:
+    try:
+        keys.check_chunk(scene, "scene")
+    except ValueError as exc:
+        raise TapaError(ErrorCode.INVALID, str(exc)) from None

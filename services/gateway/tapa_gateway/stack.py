@@ -1,0 +1,204 @@
+"""The embedded default stack: router + every service as local processes under honcho.
+
+``up`` writes a Procfile into the run directory, starts ``honcho start`` detached (its own
+session, output to ``stack.log``), then watches liveliness tokens until every expected
+service is alive. ``down`` sends SIGTERM, waits a bounded time, then kills leftovers —
+honcho waits forever on a child that ignores SIGTERM, so we never rely on it alone.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import psutil
+from tapa_shared import bus
+from tapa_shared.config import BusConfig
+from tapa_shared.errors import ErrorCode, TapaError
+
+# Process type -> entry point (all live in the same environment as this CLI).
+SERVICES: dict[str, str] = {
+    "router": "tapa-router",
+    "sim": "tapa-sim serve",
+    "detector": "tapa-detector serve",
+    "explorer": "tapa-explorer serve",
+    "planner": "tapa-planner serve",
+    "gateway": "tapa-gateway serve",
+}
+
+
+@dataclass
+class StackPaths:
+    run_dir: Path
+
+    @property
+    def procfile(self) -> Path:
+        return self.run_dir / "Procfile"
+
+    @property
+    def log(self) -> Path:
+        return self.run_dir / "stack.log"
+
+    @property
+    def pid(self) -> Path:
+        return self.run_dir / "stack.pid"
+
+
+@dataclass
+class UpResult:
+    alive: dict[str, list[str]] = field(default_factory=dict)
+    pid: int = 0
+    log: str = ""
+
+
+def default_run_dir() -> Path:
+    return Path(os.environ.get("TAPA_RUN_DIR", ".tapa")).resolve()
+
+
+def _bin(entry: str) -> str:
+    program, *args = entry.split()
+    path = Path(sys.executable).parent / program
+    return " ".join([str(path) if path.exists() else program, *args])
+
+
+def write_procfile(paths: StackPaths) -> None:
+    lines = [f"{name}: exec {_bin(entry)}" for name, entry in SERVICES.items()]
+    paths.procfile.write_text("\n".join(lines) + "\n")
+
+
+def running_pid(paths: StackPaths) -> int | None:
+    try:
+        pid = int(paths.pid.read_text().strip())
+    except (FileNotFoundError, ValueError):
+        return None
+    return pid if psutil.pid_exists(pid) and psutil.Process(pid).status() != psutil.STATUS_ZOMBIE else None
+
+
+def expected(detectors: int) -> dict[str, int]:
+    return {name: (detectors if name == "detector" else 1) for name in SERVICES}
+
+
+def _tail(path: Path, lines: int = 20) -> str:
+    try:
+        return "\n".join(path.read_text(errors="replace").splitlines()[-lines:])
+    except FileNotFoundError:
+        return ""
+
+
+def up(
+    bus_cfg: BusConfig, detectors: int = 1, timeout: float = 180.0, run_dir: Path | None = None, progress=None
+) -> UpResult:
+    """Start the stack and return once every service's liveliness token is up."""
+    paths = StackPaths(run_dir or default_run_dir())
+    paths.run_dir.mkdir(parents=True, exist_ok=True)
+    if (pid := running_pid(paths)) is not None:
+        raise TapaError(ErrorCode.INVALID, f"a stack is already running (honcho pid {pid}); run 'tapa down' first")
+    write_procfile(paths)
+    log = open(paths.log, "wb")
+    proc = subprocess.Popen(
+        [
+            _bin("honcho"),
+            "--no-colour",
+            "-f",
+            str(paths.procfile),
+            "-d",
+            os.getcwd(),
+            "start",
+            "-c",
+            f"detector={detectors}",
+        ],
+        stdout=log,
+        stderr=subprocess.STDOUT,
+        stdin=subprocess.DEVNULL,
+        start_new_session=True,
+    )
+    paths.pid.write_text(str(proc.pid))
+    want = expected(detectors)
+    deadline = time.monotonic() + timeout
+    session = None
+    try:
+        while session is None:
+            try:
+                session = bus.open_session(BusConfig(**{**bus_cfg.__dict__, "connect_timeout_s": 2.0}), "tapa up")
+            except TapaError:
+                if proc.poll() is not None or time.monotonic() > deadline:
+                    raise
+        live = bus.LiveSet(session)
+        counts: dict[str, int] = {}
+
+        def ready(keys: set[str]) -> bool:
+            counts.clear()
+            for key in keys:
+                service = key.split("/")[2]
+                counts[service] = counts.get(service, 0) + 1
+            if progress:
+                progress(sum(min(counts.get(s, 0), n) for s, n in want.items()), sum(want.values()))
+            return all(counts.get(s, 0) >= n for s, n in want.items())
+
+        while not live.wait_for(ready, 0.5):
+            if proc.poll() is not None or time.monotonic() > deadline:
+                missing = [f"{s} ({counts.get(s, 0)}/{n})" for s, n in want.items() if counts.get(s, 0) < n]
+                why = "the process manager exited" if proc.poll() is not None else f"not alive after {timeout:g} s"
+                raise TapaError(
+                    ErrorCode.UNAVAILABLE,
+                    f"stack did not come up, {why}: missing {', '.join(missing)}. "
+                    f"Log: {paths.log} (lines prefixed with the service name)\n--- last lines ---\n{_tail(paths.log)}",
+                    {"missing": missing, "log": str(paths.log)},
+                )
+        result = UpResult(pid=proc.pid, log=str(paths.log))
+        for s in want:
+            result.alive[s] = live.instances(s)
+        live.close()
+        return result
+    except BaseException:
+        down(run_dir=paths.run_dir)
+        raise
+    finally:
+        if session is not None:
+            session.close()
+
+
+def down(timeout: float = 10.0, run_dir: Path | None = None) -> bool:
+    """Stop the stack: SIGTERM, bounded wait, then SIGKILL of whatever is left. False if none ran."""
+    paths = StackPaths(run_dir or default_run_dir())
+    pid = running_pid(paths)
+    if pid is None:
+        paths.pid.unlink(missing_ok=True)
+        return False
+    root = psutil.Process(pid)
+    family = [root, *root.children(recursive=True)]
+    for p in family:
+        try:
+            p.send_signal(signal.SIGTERM)
+        except psutil.NoSuchProcess:
+            pass
+    _, alive = psutil.wait_procs(family, timeout=timeout)
+    for p in alive:
+        try:
+            p.kill()
+        except psutil.NoSuchProcess:
+            pass
+    psutil.wait_procs(alive, timeout=5)
+    paths.pid.unlink(missing_ok=True)
+    return True
+
+
+def status(bus_cfg: BusConfig, settle: float = 0.5) -> dict[str, list[str]]:
+    """Services alive on the bus right now, from their liveliness tokens."""
+    session = bus.open_session(BusConfig(**{**bus_cfg.__dict__, "connect_timeout_s": 2.0}), "tapa status")
+    try:
+        live = bus.LiveSet(session)
+        time.sleep(settle)  # the history of existing tokens arrives asynchronously
+        found: dict[str, list[str]] = {}
+        for key in sorted(live.keys()):
+            _, _, service, instance = key.split("/", 3)
+            found.setdefault(service, []).append(instance)
+        live.close()
+        return found
+    finally:
+        session.close()

@@ -1,0 +1,139 @@
+"""SQLite persistence: every plan request and every scene object list (WAL mode).
+
+A request row is written *before* any work starts; at start-up, rows a previous gateway
+left ``accepted`` or ``running`` are marked ``interrupted`` so nothing silently vanishes.
+"""
+
+from __future__ import annotations
+
+import json
+import sqlite3
+import threading
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+SCHEMA = """
+CREATE TABLE IF NOT EXISTS plan_requests (
+    id TEXT PRIMARY KEY,
+    created_at REAL NOT NULL,
+    updated_at REAL NOT NULL,
+    status TEXT NOT NULL,            -- accepted | running | done | failed | interrupted
+    instruction TEXT NOT NULL,
+    scene TEXT,
+    request TEXT NOT NULL,           -- the request as JSON
+    objects TEXT,                    -- JSON list used for planning
+    plan TEXT,                       -- the final reply as JSON
+    model TEXT,
+    seed INTEGER,
+    timings TEXT,
+    error_code TEXT,
+    error_message TEXT
+);
+CREATE INDEX IF NOT EXISTS plan_requests_created ON plan_requests(created_at);
+CREATE TABLE IF NOT EXISTS scene_objects (
+    id INTEGER PRIMARY KEY AUTOINCREMENT,
+    scene TEXT NOT NULL,
+    created_at REAL NOT NULL,
+    strategy TEXT NOT NULL,
+    params TEXT NOT NULL,
+    objects TEXT NOT NULL,           -- JSON list of names
+    explore TEXT NOT NULL            -- the explorer's reply as JSON
+);
+CREATE INDEX IF NOT EXISTS scene_objects_scene ON scene_objects(scene, created_at);
+"""
+
+OPEN_STATUSES = ("accepted", "running")
+
+
+@dataclass
+class SceneObjects:
+    scene: str
+    created_at: float
+    strategy: str
+    objects: list[str]
+    explore: dict[str, Any]
+
+
+class Store:
+    """One connection guarded by a lock: SQLite serialises writers anyway."""
+
+    def __init__(self, path: str | Path):
+        self.path = Path(path)
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        self._lock = threading.Lock()
+        self._db = sqlite3.connect(self.path, check_same_thread=False, isolation_level=None)
+        self._db.row_factory = sqlite3.Row
+        self._db.execute("PRAGMA journal_mode=WAL")
+        self._db.execute("PRAGMA synchronous=NORMAL")
+        self._db.executescript(SCHEMA)
+
+    def close(self) -> None:
+        with self._lock:
+            self._db.close()
+
+    def mark_interrupted(self) -> int:
+        """Flag requests left open by a previous process; returns how many."""
+        with self._lock:
+            cur = self._db.execute(
+                "UPDATE plan_requests SET status='interrupted', updated_at=?, error_code='interrupted', "
+                "error_message='the gateway stopped before this request finished' WHERE status IN (?, ?)",
+                (time.time(), *OPEN_STATUSES),
+            )
+            return cur.rowcount
+
+    def accept(self, request_id: str, instruction: str, scene: str | None, request: dict[str, Any]) -> None:
+        now = time.time()
+        with self._lock:
+            self._db.execute(
+                "INSERT INTO plan_requests (id, created_at, updated_at, status, instruction, scene, request) "
+                "VALUES (?, ?, ?, 'accepted', ?, ?, ?)",
+                (request_id, now, now, instruction, scene, json.dumps(request)),
+            )
+
+    def update(self, request_id: str, **fields: Any) -> None:
+        encoded = {k: json.dumps(v) if isinstance(v, dict | list) else v for k, v in fields.items()}
+        encoded["updated_at"] = time.time()
+        assignments = ", ".join(f"{k}=?" for k in encoded)
+        with self._lock:
+            self._db.execute(f"UPDATE plan_requests SET {assignments} WHERE id=?", (*encoded.values(), request_id))
+
+    def get(self, request_id: str) -> dict[str, Any] | None:
+        with self._lock:
+            row = self._db.execute("SELECT * FROM plan_requests WHERE id=?", (request_id,)).fetchone()
+        return _row(row) if row else None
+
+    def history(self, limit: int = 20) -> list[dict[str, Any]]:
+        with self._lock:
+            rows = self._db.execute("SELECT * FROM plan_requests ORDER BY created_at DESC LIMIT ?", (limit,)).fetchall()
+        return [_row(r) for r in rows]
+
+    def save_scene_objects(
+        self, scene: str, strategy: str, params: dict, objects: list[str], explore: dict[str, Any]
+    ) -> None:
+        with self._lock:
+            self._db.execute(
+                "INSERT INTO scene_objects (scene, created_at, strategy, params, objects, explore) "
+                "VALUES (?, ?, ?, ?, ?, ?)",
+                (scene, time.time(), strategy, json.dumps(params), json.dumps(objects), json.dumps(explore)),
+            )
+
+    def latest_scene_objects(self, scene: str) -> SceneObjects | None:
+        with self._lock:
+            row = self._db.execute(
+                "SELECT * FROM scene_objects WHERE scene=? ORDER BY created_at DESC, id DESC LIMIT 1", (scene,)
+            ).fetchone()
+        if row is None:
+            return None
+        return SceneObjects(
+            row["scene"], row["created_at"], row["strategy"], json.loads(row["objects"]), json.loads(row["explore"])
+        )
+
+
+def _row(row: sqlite3.Row) -> dict[str, Any]:
+    out = dict(row)
+    for key in ("request", "objects", "plan", "timings"):
+        if out.get(key):
+            out[key] = json.loads(out[key])
+    return out

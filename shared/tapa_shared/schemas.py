@@ -162,6 +162,7 @@ class Detection(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
     label: str
     score: Annotated[float, Meta(ge=0.0, le=1.0)]
     box: tuple[float, float, float, float]  # x0, y0, x1, y1 in pixels
+    raw_label: str = ""  # what the backend itself said before mapping onto the vocabulary ("couch" -> Sofa)
 
 
 class DetectRequest(Message):
@@ -179,6 +180,7 @@ class DetectReply(Message):
     replica: str
     backend: str
     detections: list[Detection]
+    timings: dict[str, float] = {}  # seconds: decode, detect, total
 
 
 # --- explorer --------------------------------------------------------------------------
@@ -195,6 +197,13 @@ class ExploreParams(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
     height: Pixels = 240
     max_k: Annotated[int, Meta(ge=1, le=64)] = 12
     seed: Seed = 0
+    # Evidence fusion: "evidence" keeps a label seen in >= max(min_views, min_support * images) views
+    # (or once with score >= confident_score); "union" keeps every label detected once (the paper).
+    fusion: Literal["evidence", "union"] = "evidence"
+    min_views: Annotated[int, Meta(ge=1, le=1000)] = 2
+    min_support: Annotated[float, Meta(ge=0.0, le=1.0)] = 0.01
+    min_score: Annotated[float, Meta(ge=0.0, le=1.0)] = 0.3
+    confident_score: Annotated[float, Meta(ge=0.0, le=1.0)] = 0.9
 
 
 class ExploreRequest(Message):
@@ -207,6 +216,21 @@ class ObjectEvidence(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
     name: str
     views: int
     best_score: float
+    mean_score: float = 0.0
+    points: int = 0  # distinct standing points it was seen from
+    raw_labels: list[str] = []  # backend labels that were mapped onto this name
+
+
+class ViewRecord(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
+    """One image of an exploration: where it was taken, who detected it, what was seen."""
+
+    index: int
+    frame_id: str
+    pose: Pose
+    point: int  # index of the standing point
+    replica: str
+    attempts: int = 1
+    detections: list[Detection] = []
 
 
 class ExploreReply(Message):
@@ -218,6 +242,13 @@ class ExploreReply(Message):
     n_images: int
     objects: list[ObjectEvidence]
     timings: dict[str, float] = {}
+    backend: str = ""  # detector backend of the views ("exact", "mask+noise", "owlv2", ...)
+    union: list[str] = []  # naive union of every label detected (the paper's list), for comparison
+    points: list[tuple[float, float]] = []  # standing points (x, z)
+    reachable: int = 0  # reachable grid points the strategy chose from
+    k: int = 0  # block-wise: number of clusters chosen by the elbow
+    wcss: list[float] = []  # block-wise: WCSS for K = 1.. (the elbow curve)
+    views: list[ViewRecord] = []
 
 
 # --- planner ---------------------------------------------------------------------------

@@ -1,0 +1,133 @@
+"""Schema round-trips and every rejection path of the codecs."""
+
+from __future__ import annotations
+
+import msgspec
+import pytest
+from hypothesis import given
+from hypothesis import strategies as st
+from tapa_shared import codec, schemas
+from tapa_shared.errors import ErrorCode, TapaError
+
+names = st.text(min_size=1, max_size=40)
+instructions = st.text(max_size=300)
+
+
+@given(
+    instruction=instructions,
+    objects=st.lists(names, max_size=30),
+    seed=st.integers(0, 2**31 - 1),
+    grammar=st.booleans(),
+    fmt=st.sampled_from(["msgpack", "json"]),
+)
+def test_plan_request_round_trips(instruction, objects, seed, grammar, fmt):
+    msg = schemas.PlanRequest(
+        instruction=instruction, objects=objects, options=schemas.PlanOptions(seed=seed, grammar=grammar)
+    )
+    assert codec.decode(codec.encode(msg, fmt), schemas.PlanRequest, fmt) == msg
+
+
+@given(
+    steps=st.lists(
+        st.tuples(st.sampled_from(schemas.ATOMIC_ACTIONS), st.lists(names, max_size=3), st.text()), max_size=15
+    )
+)
+def test_plan_reply_round_trips_through_stream_union(steps):
+    reply = schemas.PlanReply(
+        instruction="i",
+        objects=["A"],
+        raw="",
+        model="m",
+        seed=1,
+        grammar=True,
+        steps=[schemas.PlanStep(index=i + 1, action=a, targets=t, text=x) for i, (a, t, x) in enumerate(steps)],
+    )
+    assert codec.decode(codec.encode(reply), schemas.PlanStream) == reply
+    progress = schemas.Progress(stage="step", done=1, total=2)
+    assert codec.decode(codec.encode(progress), schemas.PlanStream) == progress
+
+
+@given(data=st.binary(max_size=200))
+def test_random_bytes_never_crash(data):
+    try:
+        codec.decode(data, schemas.GatewayPlanRequest)
+    except TapaError as exc:
+        assert exc.code in (ErrorCode.MALFORMED, ErrorCode.INVALID, ErrorCode.VERSION)
+
+
+@given(
+    value=st.recursive(
+        st.none() | st.booleans() | st.integers() | st.text(max_size=10),
+        lambda c: st.lists(c, max_size=4) | st.dictionaries(st.text(max_size=8), c, max_size=4),
+    )
+)
+def test_arbitrary_msgpack_values_are_rejected_with_a_code(value):
+    data = msgspec.msgpack.encode(value)
+    try:
+        codec.decode(data, schemas.FrameRequest)
+    except TapaError as exc:
+        assert exc.code in (ErrorCode.INVALID, ErrorCode.VERSION)
+
+
+def _decode_error(data: bytes, kind=schemas.PlanRequest, **kw) -> TapaError:
+    with pytest.raises(TapaError) as info:
+        codec.decode(data, kind, **kw)
+    return info.value
+
+
+def test_malformed_msgpack():
+    assert _decode_error(b"\xc1\xc1").code == ErrorCode.MALFORMED
+
+
+def test_malformed_json():
+    assert _decode_error(b"{not json", fmt="json").code == ErrorCode.MALFORMED
+
+
+def test_wrong_version():
+    err = _decode_error(codec.encode({"v": 99, "instruction": "x", "objects": []}))
+    assert err.code == ErrorCode.VERSION and "99" in err.message
+
+
+def test_missing_version():
+    assert _decode_error(codec.encode({"instruction": "x", "objects": []})).code == ErrorCode.VERSION
+
+
+def test_missing_field_is_named():
+    err = _decode_error(codec.encode({"v": 1, "objects": []}))
+    assert err.code == ErrorCode.INVALID and "instruction" in err.message
+
+
+def test_wrong_type_is_named():
+    err = _decode_error(codec.encode({"v": 1, "instruction": 3, "objects": []}))
+    assert err.code == ErrorCode.INVALID and "$.instruction" in err.message
+
+
+def test_unknown_field_is_rejected():
+    err = _decode_error(codec.encode({"v": 1, "instruction": "x", "objects": [], "temprature": 1}))
+    assert err.code == ErrorCode.INVALID and "temprature" in err.message
+
+
+def test_out_of_range_is_rejected():
+    frame = {"v": 1, "pose": {"x": 0.0, "z": 0.0}, "width": 10000, "height": 10}
+    assert _decode_error(codec.encode(frame), schemas.FrameRequest).code == ErrorCode.INVALID
+
+
+def test_oversized_payload():
+    msg = codec.encode(schemas.PlanRequest(instruction="x" * 5000, objects=[]))
+    err = _decode_error(msg, max_bytes=1000)
+    assert err.code == ErrorCode.TOO_LARGE and err.details["limit"] == 1000
+
+
+def test_unsupported_encoding():
+    with pytest.raises(TapaError) as info:
+        codec.format_of("image/png")
+    assert info.value.code == ErrorCode.UNSUPPORTED_ENCODING
+    assert codec.format_of("application/json") == "json"
+    assert codec.format_of("") == "msgpack"
+
+
+def test_error_reply_round_trip_and_garbage():
+    err = TapaError(ErrorCode.BUSY, "busy now", {"queued": 3})
+    back = codec.decode_error(codec.encode(codec.error_reply(err)))
+    assert (back.code, back.message, back.details) == (ErrorCode.BUSY, "busy now", {"queued": 3})
+    assert codec.decode_error(b"\xff garbage").code == ErrorCode.MALFORMED

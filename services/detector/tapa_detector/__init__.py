@@ -1,0 +1,1 @@
+"""TaPA detector service: one interface ``detect(frame, vocabulary) -> [label, score, box]``, many backends."""

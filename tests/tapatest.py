@@ -82,3 +82,65 @@ def wait_until(predicate, timeout: float = 10.0, step: float = 0.05) -> bool:
             return True
         time.sleep(step)
     return False
+
+
+SERVICE_COMMANDS: dict[str, list[str]] = {
+    "router": ["tapa-router"],
+    "sim": ["tapa-sim", "serve"],
+    "detector": ["tapa-detector", "serve"],
+    "explorer": ["tapa-explorer", "serve"],
+    "planner": ["tapa-planner", "serve"],
+    "gateway": ["tapa-gateway", "serve"],
+}
+
+
+class Stack:
+    """A whole TaPA stack as real processes on loopback: its own router, services, gateway HTTP port."""
+
+    def __init__(self, run_dir: Path, detectors: int = 1, extra_env: dict[str, str] | None = None):
+        self.run_dir = run_dir
+        self.endpoint = f"tcp/127.0.0.1:{free_port()}"
+        self.http_port = free_port()
+        self.db_path = run_dir / "gateway.sqlite3"
+        self.detectors = detectors
+        self.procs = Processes(run_dir)
+        self.env = bus_env(
+            self.endpoint,
+            TAPA_ROUTER_LISTEN=self.endpoint,
+            TAPA_GATEWAY_HTTP_PORT=str(self.http_port),
+            TAPA_GATEWAY_DB_PATH=str(self.db_path),
+            **(extra_env or {}),
+        )
+
+    @property
+    def url(self) -> str:
+        return f"http://127.0.0.1:{self.http_port}"
+
+    def start(self, name: str, instance: str | None = None) -> None:
+        """Start one process; ``name`` may be ``detector.2`` for a numbered replica."""
+        kind = name.split(".")[0]
+        args = [str(VENV_BIN / SERVICE_COMMANDS[kind][0]), *SERVICE_COMMANDS[kind][1:]]
+        if kind != "router" and instance:
+            args += ["--id", instance]
+        self.procs.start(name, args, self.env)
+
+    def start_all(self, session_factory) -> None:
+        self.start("router")
+        for name in ("sim", "explorer", "planner", "gateway"):
+            self.start(name)
+        for n in range(self.detectors):
+            self.start(f"detector.{n + 1}", f"det{n + 1}")
+        session = session_factory()
+        try:
+            for service, count in (("sim", 1), ("explorer", 1), ("planner", 1), ("gateway", 1),
+                                   ("detector", self.detectors)):
+                try:
+                    wait_alive(session, service, count, timeout=120)
+                except TimeoutError as exc:
+                    logs = "\n".join(f"--- {n} ---\n{self.procs.log(n)[-2000:]}" for n in self.procs.procs)
+                    raise TimeoutError(f"{exc}\n{logs}") from None
+        finally:
+            session.close()
+
+    def stop(self) -> None:
+        self.procs.stop_all()

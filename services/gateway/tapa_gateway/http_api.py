@@ -12,7 +12,7 @@ from typing import Any
 
 import msgspec
 from fastapi import FastAPI, Query, Request
-from fastapi.responses import FileResponse, JSONResponse
+from fastapi.responses import FileResponse, JSONResponse, Response
 from fastapi.staticfiles import StaticFiles
 from sse_starlette.sse import EventSourceResponse
 from starlette.concurrency import run_in_threadpool
@@ -23,12 +23,19 @@ from tapa_shared.schemas import (
     ExploreParams,
     ExploreReply,
     ExploreRequest,
+    FrameReply,
+    FrameRequest,
     GatewayPlanReply,
     GatewayPlanRequest,
+    MapReply,
+    MapRequest,
+    Pose,
     Progress,
     ScenesReply,
     ScenesRequest,
     Strategy,
+    TruthReply,
+    TruthRequest,
 )
 
 from .config import GatewayConfig
@@ -246,6 +253,58 @@ def create_app(manager: JobManager, config: GatewayConfig) -> FastAPI:
                 "poses": stored.explore.get("poses", []),
             }
         )
+
+    @app.get(
+        "/v1/scenes/{scene}/truth",
+        responses={200: {"description": "Ground-truth object types"}, **COMMON_ERRORS},
+        summary="Ground-truth object types of a scene (evaluation and display only)",
+    )
+    async def scene_truth(scene: str):
+        _check_scene(scene)
+        manager.require("sim")
+        reply = await run_in_threadpool(bus.request, session, keys.sim_truth(scene), TruthRequest(), TruthReply, 10.0)
+        return JSONResponse(
+            {"scene": scene, "room": reply.room, "types": sorted({o.object_type for o in reply.objects})}
+        )
+
+    @app.get(
+        "/v1/scenes/{scene}/map.png",
+        responses={200: {"description": "Top-down map", "content": {"image/png": {}}}, **COMMON_ERRORS},
+        summary="Map with the last exploration's poses",
+    )
+    async def scene_map(scene: str):
+        _check_scene(scene)
+        manager.require("sim")
+        stored = manager.store.latest_scene_objects(scene)
+        poses = msgspec.convert(stored.explore.get("poses", []), list[Pose]) if stored else []
+        reply = await run_in_threadpool(
+            bus.request, session, keys.sim_map(scene), MapRequest(poses=poses), MapReply, 30.0
+        )
+        return Response(reply.image.data, media_type="image/png")
+
+    @app.get(
+        "/v1/scenes/{scene}/view.jpg",
+        responses={200: {"description": "A rendered view", "content": {"image/jpeg": {}}}, **COMMON_ERRORS},
+        summary="The camera view at a pose",
+    )
+    async def scene_view(
+        scene: str,
+        x: float = Query(..., ge=-100, le=100),
+        z: float = Query(..., ge=-100, le=100),
+        rotation: float = Query(0.0, ge=-360, le=720),
+        horizon: float = Query(0.0, ge=-90, le=90),
+    ):
+        _check_scene(scene)
+        manager.require("sim")
+        request = FrameRequest(
+            pose=Pose(x=x, z=z, rotation=rotation, horizon=horizon),
+            width=320,
+            height=240,
+            include=["rgb"],
+            encoding="jpeg",
+        )
+        reply = await run_in_threadpool(bus.request, session, keys.sim_frame(scene), request, FrameReply, 30.0)
+        return Response(reply.rgb.data, media_type="image/jpeg")
 
     @app.get("/healthz", responses={200: {"description": "Which services are alive"}, **COMMON_ERRORS})
     async def healthz():

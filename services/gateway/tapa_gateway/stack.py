@@ -9,6 +9,7 @@ honcho waits forever on a child that ignores SIGTERM, so we never rely on it alo
 from __future__ import annotations
 
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -83,6 +84,16 @@ def expected(detectors: int) -> dict[str, int]:
     return {name: (detectors if name == "detector" else 1) for name in SERVICES}
 
 
+def first_exit(log_path: Path) -> str | None:
+    """The process honcho saw stop first (``planner.1 stopped (rc=1)``): the likely culprit."""
+    try:
+        text = log_path.read_text(errors="replace")
+    except FileNotFoundError:
+        return None
+    match = re.search(r"system \| (\S+) stopped \(rc=(-?\d+)\)", text)
+    return f"{match.group(1)} exited with code {match.group(2)}" if match else None
+
+
 def _tail(path: Path, lines: int = 20) -> str:
     try:
         return "\n".join(path.read_text(errors="replace").splitlines()[-lines:])
@@ -143,7 +154,10 @@ def up(
         while not live.wait_for(ready, 0.5):
             if proc.poll() is not None or time.monotonic() > deadline:
                 missing = [f"{s} ({counts.get(s, 0)}/{n})" for s, n in want.items() if counts.get(s, 0) < n]
-                why = "the process manager exited" if proc.poll() is not None else f"not alive after {timeout:g} s"
+                if proc.poll() is not None:
+                    why = f"{first_exit(paths.log) or 'a process exited'}, so honcho stopped the rest"
+                else:
+                    why = f"not alive after {timeout:g} s"
                 raise TapaError(
                     ErrorCode.UNAVAILABLE,
                     f"stack did not come up, {why}: missing {', '.join(missing)}. "

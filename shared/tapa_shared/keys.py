@@ -7,6 +7,7 @@
 | tapa/sim/<scene>/reachable       | queryable  | ReachableRequest -> ReachableReply                 |
 | tapa/sim/<scene>/frame           | queryable  | FrameRequest -> FrameReply                         |
 | tapa/sim/<scene>/truth           | queryable  | TruthRequest -> TruthReply (evaluation only)       |
+| tapa/sim/<scene>/map             | queryable  | MapRequest -> MapReply (top-down plan as PNG)      |
 | tapa/explorer/explore            | queryable  | ExploreRequest -> Progress* then ExploreReply      |
 | tapa/detector/<replica>/detect   | queryable  | DetectRequest -> DetectReply                       |
 | tapa/planner/plan                | queryable  | PlanRequest -> Progress* then PlanReply            |
@@ -30,6 +31,7 @@ SIM_VOCABULARY = "tapa/sim/vocabulary"
 SIM_REACHABLE_ANY = "tapa/sim/*/reachable"
 SIM_FRAME_ANY = "tapa/sim/*/frame"
 SIM_TRUTH_ANY = "tapa/sim/*/truth"
+SIM_MAP_ANY = "tapa/sim/*/map"
 
 EXPLORER_EXPLORE = "tapa/explorer/explore"
 
@@ -64,6 +66,10 @@ def sim_frame(scene: str) -> str:
 
 def sim_truth(scene: str) -> str:
     return f"tapa/sim/{check_chunk(scene, 'scene')}/truth"
+
+
+def sim_map(scene: str) -> str:
+    return f"tapa/sim/{check_chunk(scene, 'scene')}/map"
 
 
 def detector_detect(replica: str) -> str:

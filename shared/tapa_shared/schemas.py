@@ -155,6 +155,20 @@ class TruthReply(Message):
     objects: list[ObjectInfo]
 
 
+class MapRequest(Message):
+    """A top-down plan of the scene: objects labelled, reachable points, optional poses with view directions."""
+
+    grid: Annotated[float, Meta(gt=0.0, le=5.0)] | None = 0.75  # reachable points drawn; None: none
+    poses: Annotated[list[Pose], Meta(max_length=4096)] = []
+    size: Annotated[int, Meta(ge=200, le=4096)] = 900  # longer side of the picture, pixels
+
+
+class MapReply(Message):
+    scene: str
+    room: RoomType
+    image: Image  # PNG
+
+
 # --- detector --------------------------------------------------------------------------
 
 

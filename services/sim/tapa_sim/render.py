@@ -1,0 +1,134 @@
+"""CPU rendering of one scene with pybullet's TinyRenderer (DIRECT mode, no display).
+
+Each object shape is one box multibody with its type's stable colour; the floor, four walls
+and a ceiling close the room. A frame is RGB (uint8), depth (float32 metres along the view
+axis, like AI2-THOR's depth frame) and an instance mask of object indices (-1 for walls and
+ceiling), mapped from pybullet body ids with one numpy lookup.
+
+pybullet DIRECT clients are not thread-safe: one ``SceneRenderer`` must be used by one
+thread at a time (the callers hold a per-scene lock).
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import pybullet as p
+
+from .drawing import type_colour
+from .geometry import Navigation
+
+NEAR, FAR = 0.05, 30.0
+WALL_T = 0.1  # wall thickness (metres)
+FLOOR_RGB = (0.62, 0.5, 0.38)
+WALL_RGB = (0.86, 0.84, 0.78)
+CEILING_RGB = (0.95, 0.95, 0.95)
+LIGHT_DIRECTION = (0.4, -0.3, 1.0)  # pybullet axes: mostly from above, a little from the side
+
+
+@dataclass(frozen=True)
+class Camera:
+    x: float
+    z: float
+    rotation: float  # yaw, degrees: 0 looks along +z, 90 along +x (AI2-THOR)
+    horizon: float  # pitch, degrees, positive looks down (AI2-THOR)
+    height: float  # eye height above the floor
+    width: int
+    height_px: int
+    fov: float  # vertical field of view, degrees (AI2-THOR's fieldOfView)
+
+
+@dataclass
+class View:
+    rgb: np.ndarray  # H×W×3 uint8
+    depth: np.ndarray  # H×W float32 metres (view-axis depth)
+    ids: np.ndarray  # H×W int32 object index, -1 for none
+
+    def distance(self, fov: float) -> np.ndarray:
+        """Per-pixel Euclidean distance from the camera (metres)."""
+        h, w = self.depth.shape
+        return self.depth * _ray_factor(w, h, fov)
+
+
+@functools.lru_cache(maxsize=16)
+def _ray_factor(width: int, height: int, fov: float) -> np.ndarray:
+    f = (height / 2) / math.tan(math.radians(fov) / 2)
+    u = (np.arange(width, dtype=np.float32) + 0.5 - width / 2) / f
+    v = (np.arange(height, dtype=np.float32) + 0.5 - height / 2) / f
+    return np.sqrt(1.0 + u[None, :] ** 2 + v[:, None] ** 2).astype(np.float32)
+
+
+def _to_pb(x: float, y: float, z: float) -> list[float]:
+    # AI2-THOR (Unity) is left-handed with y up; swapping y and z gives pybullet's right-handed
+    # z-up frame without mirroring the picture.
+    return [x, z, y]
+
+
+class SceneRenderer:
+    def __init__(self, nav: Navigation):
+        self.client = p.connect(p.DIRECT)
+        self.nav = nav
+        body_to_object: dict[int, int] = {}
+        scene, room = nav.scene, nav.room
+        for index, (obj, shape) in enumerate(zip(scene.objects, nav.shapes, strict=True)):
+            rgb = type_colour(obj.object_type)
+            for lo, hi in shape:
+                body_to_object[self._box(lo, hi, rgb)] = index
+        x0, x1, z0, z1, fy, cy = room.min_x, room.max_x, room.min_z, room.max_z, room.floor_y, room.ceiling_y
+        floor = self._box((x0, fy - 0.1, z0), (x1, fy, z1), FLOOR_RGB)
+        body_to_object[floor] = room.floor_index
+        t = WALL_T
+        for lo, hi in (
+            ((x0 - t, fy, z0 - t), (x0, cy, z1 + t)),
+            ((x1, fy, z0 - t), (x1 + t, cy, z1 + t)),
+            ((x0, fy, z0 - t), (x1, cy, z0)),
+            ((x0, fy, z1), (x1, cy, z1 + t)),
+        ):
+            body_to_object[self._box(lo, hi, WALL_RGB)] = -1
+        body_to_object[self._box((x0 - t, cy, z0 - t), (x1 + t, cy + t, z1 + t), CEILING_RGB)] = -1
+        # Segmentation value v (body id, -1 for background) -> object index: lut[v + 1].
+        self._lut = np.full(max(body_to_object) + 2, -1, dtype=np.int32)
+        for body, index in body_to_object.items():
+            self._lut[body + 1] = index
+
+    def _box(self, lo, hi, rgb) -> int:
+        half = [max((b - a) / 2, 1e-3) for a, b in zip(lo, hi, strict=True)]
+        centre = [(a + b) / 2 for a, b in zip(lo, hi, strict=True)]
+        shape = p.createVisualShape(
+            p.GEOM_BOX,
+            halfExtents=_to_pb(*half),
+            rgbaColor=[*rgb, 1.0],
+            physicsClientId=self.client,
+        )
+        return p.createMultiBody(baseVisualShapeIndex=shape, basePosition=_to_pb(*centre), physicsClientId=self.client)
+
+    def render(self, cam: Camera) -> View:
+        yaw, pitch = math.radians(cam.rotation), math.radians(cam.horizon)
+        eye = _to_pb(cam.x, self.nav.room.floor_y + cam.height, cam.z)
+        forward = _to_pb(math.sin(yaw) * math.cos(pitch), -math.sin(pitch), math.cos(yaw) * math.cos(pitch))
+        up = _to_pb(math.sin(yaw) * math.sin(pitch), math.cos(pitch), math.cos(yaw) * math.sin(pitch))
+        view = p.computeViewMatrix(eye, [e + f for e, f in zip(eye, forward, strict=True)], up)
+        proj = p.computeProjectionMatrixFOV(cam.fov, cam.width / cam.height_px, NEAR, FAR)
+        _, _, rgba, depth_buf, seg = p.getCameraImage(
+            cam.width,
+            cam.height_px,
+            view,
+            proj,
+            renderer=p.ER_TINY_RENDERER,
+            shadow=0,
+            lightDirection=list(LIGHT_DIRECTION),
+            physicsClientId=self.client,
+        )
+        rgba = np.asarray(rgba, dtype=np.uint8).reshape(cam.height_px, cam.width, 4)
+        depth_buf = np.asarray(depth_buf, dtype=np.float32).reshape(cam.height_px, cam.width)
+        seg = np.asarray(seg, dtype=np.int32).reshape(cam.height_px, cam.width)
+        depth = (FAR * NEAR / (FAR - (FAR - NEAR) * depth_buf)).astype(np.float32)
+        return View(rgb=np.ascontiguousarray(rgba[:, :, :3]), depth=depth, ids=self._lut[seg + 1])
+
+    def close(self) -> None:
+        if self.client is not None and p.isConnected(self.client):
+            p.disconnect(self.client)
+        self.client = None

@@ -1,0 +1,234 @@
+"""The gateway against the real stack: Zenoh (msgpack and JSON) and HTTP clients, errors, concurrency."""
+
+from __future__ import annotations
+
+import json
+import signal
+import threading
+import time
+
+import httpx
+import pytest
+import zenoh
+from tapa_shared import bus, codec, keys
+from tapa_shared.config import BusConfig
+from tapa_shared.errors import ErrorCode, TapaError
+from tapa_shared.schemas import (
+    GatewayPlanReply,
+    GatewayPlanRequest,
+    PlanOptions,
+    SceneObjectsReply,
+    SceneObjectsRequest,
+)
+from tapatest import Stack, wait_alive
+
+LIVING = ["Television", "RemoteControl", "Sofa", "FloorLamp", "CoffeeTable"]
+FAST = {"max_tokens": 96}
+
+
+@pytest.fixture(scope="module")
+def stack(tmp_path_factory):
+    s = Stack(tmp_path_factory.mktemp("gateway"))
+    s.start_all(lambda: bus.open_session(BusConfig(connect=[s.endpoint], connect_timeout_s=30), "test"))
+    yield s
+    s.stop()
+
+
+@pytest.fixture
+def client(stack):
+    session = bus.open_session(BusConfig(connect=[stack.endpoint], connect_timeout_s=10), "test-client")
+    yield session
+    session.close()
+
+
+@pytest.fixture
+def http(stack):
+    with httpx.Client(base_url=stack.url, timeout=300) as c:
+        yield c
+
+
+def _plan_request(instruction: str, objects=LIVING, **options) -> GatewayPlanRequest:
+    return GatewayPlanRequest(
+        instruction=instruction, objects=list(objects), options=PlanOptions(**{**FAST, **options})
+    )
+
+
+def test_msgpack_zenoh_client_gets_a_plan(client):
+    reply = bus.request(client, keys.GATEWAY_PLAN, _plan_request("Turn on the TV"), GatewayPlanReply, timeout=120)
+    assert reply.plan.steps and reply.objects == LIVING
+    assert all(set(s.targets) <= set(LIVING) | {"person"} for s in reply.plan.steps)
+
+
+def test_json_zenoh_client_gets_json_back(client):
+    body = json.dumps({"v": 1, "instruction": "Turn on the TV", "objects": LIVING, "options": FAST}).encode()
+    replies = list(
+        client.get(
+            keys.GATEWAY_PLAN,
+            payload=body,
+            encoding=zenoh.Encoding("application/json"),
+            timeout=120,
+            consolidation=zenoh.ConsolidationMode.NONE,
+        )
+    )
+    assert all(r.ok is not None for r in replies)
+    final = json.loads(replies[-1].ok.payload.to_bytes())
+    assert final["type"] == "GatewayPlanReply" and final["plan"]["steps"]
+    assert {json.loads(r.ok.payload.to_bytes())["type"] for r in replies[:-1]} <= {"Progress"}
+
+
+def test_same_request_same_plan(client):
+    a = bus.request(client, keys.GATEWAY_PLAN, _plan_request("Watch TV", seed=7), GatewayPlanReply, timeout=120)
+    b = bus.request(client, keys.GATEWAY_PLAN, _plan_request("Watch TV", seed=7), GatewayPlanReply, timeout=120)
+    assert a.plan.raw == b.plan.raw and a.request_id != b.request_id
+
+
+@pytest.mark.parametrize(
+    "payload, code",
+    [
+        (b"\x93garbage", ErrorCode.MALFORMED),
+        (codec.encode({"v": 1, "instruction": "x"}), ErrorCode.INVALID),
+        (codec.encode({"v": 1, "instruction": "", "objects": ["Mug"]}), ErrorCode.INVALID),
+        (codec.encode({"v": 1, "instruction": "x", "objects": ["Mug"], "colour": "red"}), ErrorCode.INVALID),
+        (codec.encode({"v": 2, "instruction": "x", "objects": ["Mug"]}), ErrorCode.VERSION),
+        (codec.encode({"v": 1, "instruction": "x", "scene": "FloorPlan9999"}), ErrorCode.UNKNOWN_SCENE),
+    ],
+)
+def test_zenoh_bad_requests_get_error_replies(client, payload, code):
+    replies = list(
+        client.get(keys.GATEWAY_PLAN, payload=payload, timeout=60, consolidation=zenoh.ConsolidationMode.NONE)
+    )
+    assert replies and replies[-1].err is not None
+    assert codec.decode_error(replies[-1].err.payload.to_bytes()).code == code
+
+
+def test_scene_objects_key_is_not_found_before_exploring(client):
+    with pytest.raises(TapaError) as info:
+        bus.request(client, keys.scene_objects("FloorPlan1"), SceneObjectsRequest(), SceneObjectsReply, timeout=10)
+    assert info.value.code == ErrorCode.NOT_FOUND
+
+
+def test_http_round_trip_and_history(http):
+    r = http.post("/v1/plans", json={"instruction": "Turn on the TV", "objects": LIVING, "options": FAST})
+    assert r.status_code == 200, r.text
+    body = r.json()
+    assert body["plan"]["steps"] and body["objects"] == LIVING
+    stored = http.get(f"/v1/plans/{body['request_id']}").json()
+    assert stored["status"] == "done" and stored["plan"]["plan"]["steps"] == body["plan"]["steps"]
+    assert body["request_id"] in [row["id"] for row in http.get("/v1/history").json()]
+
+
+def test_http_stream_of_progress_events(http):
+    r = http.post("/v1/plans?wait=false", json={"instruction": "Turn on the TV", "objects": LIVING, "options": FAST})
+    assert r.status_code == 202
+    events = []
+    with http.stream("GET", r.json()["links"]["events"]) as stream:
+        for line in stream.iter_lines():
+            if line.startswith("event:"):
+                events.append(line.split(":", 1)[1].strip())
+    assert events[-1] == "GatewayPlanReply" and "Progress" in events
+
+
+@pytest.mark.parametrize(
+    "body, headers, status, field",
+    [
+        ({"instruction": "", "objects": ["Mug"]}, {}, 422, None),
+        ({"instruction": 5, "objects": ["Mug"]}, {}, 422, "instruction"),
+        ({"instruction": "x", "objects": ["Mug"], "options": {"seed": -1}}, {}, 422, "options.seed"),
+        ({"instruction": "x", "objects": ["Mug"], "bogus": 1}, {}, 422, None),
+        ({"instruction": "x"}, {}, 422, None),
+        ({"instruction": "x", "scene": "FloorPlan9999"}, {}, 404, None),
+        ("{not json", {"content-type": "application/json"}, 400, None),
+        ("x=1", {"content-type": "application/x-www-form-urlencoded"}, 415, None),
+        ({"instruction": "x" * 300_000, "objects": ["Mug"]}, {}, 413, None),
+    ],
+)
+def test_http_bad_input(http, body, headers, status, field):
+    kwargs = {"content": body} if isinstance(body, str) else {"json": body}
+    r = http.post("/v1/plans", headers=headers, **kwargs)
+    assert r.status_code == status, r.text
+    err = r.json()
+    assert err["code"] and err["message"]
+    if field:
+        assert err["details"]["field"] == field
+
+
+def test_http_unknown_ids_and_scenes(http):
+    assert http.get("/v1/plans/nope").status_code == 404
+    assert http.get("/v1/scenes/FloorPlan1/objects").status_code == 404
+    assert http.get("/v1/scenes/bad%20name/objects").status_code == 422
+    scenes = http.get("/v1/scenes").json()["scenes"]
+    assert len(scenes) == 120 and {"scene": "FloorPlan201", "room": "LivingRoom"} in scenes
+
+
+def test_healthz_lists_alive_services(http):
+    health = http.get("/healthz").json()
+    assert health["status"] == "ok" and health["services"]["planner"]
+
+
+def test_twenty_concurrent_clients_each_get_their_own_plan(stack):
+    results: dict[int, GatewayPlanReply | Exception] = {}
+
+    def one(n: int) -> None:
+        session = bus.open_session(BusConfig(connect=[stack.endpoint], connect_timeout_s=10), f"c{n}")
+        try:
+            objects = [LIVING[n % len(LIVING)], "Sofa"] if n % 2 else LIVING
+            results[n] = bus.request(
+                session,
+                keys.GATEWAY_PLAN,
+                _plan_request(f"client {n}: turn on the lamp", objects, max_tokens=48),
+                GatewayPlanReply,
+                timeout=600,
+            )
+        except Exception as exc:  # collected and reported below
+            results[n] = exc
+        finally:
+            session.close()
+
+    threads = [threading.Thread(target=one, args=(n,)) for n in range(20)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join(700)
+    errors = {n: r for n, r in results.items() if isinstance(r, Exception)}
+    assert not errors, errors
+    for n, reply in results.items():
+        assert reply.plan.instruction == f"client {n}: turn on the lamp"
+    assert len({r.request_id for r in results.values()}) == 20
+
+
+def test_planner_down_is_a_clear_503_not_a_hang(stack, http, client):
+    stack.procs.stop("planner")
+    try:
+        started = time.monotonic()
+        r = http.post("/v1/plans", json={"instruction": "Turn on the TV", "objects": LIVING})
+        assert r.status_code == 503 and "planner" in r.json()["message"]
+        assert time.monotonic() - started < 30
+    finally:
+        stack.start("planner")
+        wait_alive(client, "planner", 1, timeout=120)
+
+
+def test_gateway_killed_mid_request_shows_it_interrupted(stack, http, client):
+    r = http.post(
+        "/v1/plans?wait=false",
+        json={
+            "instruction": "Make coffee",
+            "scene": "FloorPlan2",
+            "strategy": "traversal",
+            "params": {"grid": 0.25, "rotation": 30},
+        },
+    )
+    assert r.status_code == 202
+    request_id = r.json()["id"]
+    time.sleep(1.0)
+    assert http.get(f"/v1/plans/{request_id}").json()["status"] in ("accepted", "running")
+    stack.procs.stop("gateway", signal.SIGKILL)
+    stack.start("gateway")
+    wait_alive(client, "gateway", 1, timeout=60)
+    for _ in range(100):
+        try:
+            row = http.get(f"/v1/plans/{request_id}").json()
+            break
+        except httpx.TransportError:
+            time.sleep(0.2)
+    assert row["status"] == "interrupted" and row["error_code"] == "interrupted"

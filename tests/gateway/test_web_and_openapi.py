@@ -1,0 +1,98 @@
+"""The web page in a real headless Chromium, and the OpenAPI schema fuzzed by schemathesis."""
+
+from __future__ import annotations
+
+import shutil
+import subprocess
+
+import httpx
+import pytest
+from openapi_spec_validator import validate
+from tapa_shared import bus
+from tapa_shared.config import BusConfig
+from tapatest import ARTIFACTS, VENV_BIN, Stack
+
+CHROMIUM = shutil.which("chromium") or "/usr/bin/chromium"
+BROWSER_ARGS = [
+    "--headless",
+    "--no-sandbox",
+    "--disable-gpu",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+    "--no-first-run",
+    "--disable-quic",
+]
+
+
+@pytest.fixture(scope="module")
+def stack(tmp_path_factory):
+    s = Stack(tmp_path_factory.mktemp("web"))
+    s.start_all(lambda: bus.open_session(BusConfig(connect=[s.endpoint], connect_timeout_s=30), "test"))
+    yield s
+    s.stop()
+
+
+def test_openapi_schema_is_valid(stack):
+    schema = httpx.get(f"{stack.url}/openapi.json").json()
+    validate(schema)
+    assert {
+        "/v1/plans",
+        "/v1/plans/{plan_id}",
+        "/v1/scenes",
+        "/v1/scenes/{scene}/explore",
+        "/v1/scenes/{scene}/objects",
+        "/healthz",
+    } <= set(schema["paths"])
+
+
+def test_schemathesis_finds_no_server_errors(stack, tmp_path):
+    # Plans and explorations are real work: a few examples per operation keep this bounded.
+    out = subprocess.run(
+        [
+            str(VENV_BIN / "schemathesis"),
+            "run",
+            f"{stack.url}/openapi.json",
+            "--max-examples",
+            "8",
+            "--seed",
+            "1",
+            "--request-timeout",
+            "120",
+            "--report",
+            "junit",
+            "--report-dir",
+            str(tmp_path),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=900,
+    )
+    assert out.returncode == 0, out.stdout[-6000:] + out.stderr[-2000:]
+
+
+@pytest.mark.skipif(not shutil.which(CHROMIUM), reason="make test installs Debian's chromium")
+def test_web_page_plans_in_a_real_browser(stack, tmp_path):
+    from playwright.sync_api import expect, sync_playwright
+
+    ARTIFACTS.mkdir(exist_ok=True)
+    with sync_playwright() as p:
+        browser = p.chromium.launch(executable_path=CHROMIUM, args=BROWSER_ARGS)
+        page = browser.new_page(viewport={"width": 1360, "height": 1000})
+        page.goto(stack.url)
+        expect(page.locator("#scene option[value=FloorPlan201]")).to_have_count(1, timeout=30_000)
+        page.select_option("#scene", "FloorPlan201")
+        page.fill("#instruction", "I want to watch TV")
+        page.click("#submit")
+        expect(page.locator("#plan li").first).to_be_visible(timeout=600_000)
+        expect(page.locator("#objects li").first).to_be_visible(timeout=30_000)
+        expect(page.locator("#map")).to_be_visible(timeout=30_000)
+        page.wait_for_function(
+            "document.querySelectorAll('#views img').length > 0 && "
+            "[...document.querySelectorAll('#views img')].every(i => i.complete)",
+            timeout=60_000,
+        )
+        assert page.locator("#error").is_hidden()
+        page.screenshot(path=str(ARTIFACTS / "web_page.png"), full_page=True)
+        browser.close()
+    assert (ARTIFACTS / "web_page.png").stat().st_size > 10_000

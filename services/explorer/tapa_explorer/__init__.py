@@ -1,0 +1,1 @@
+"""TaPA explorer: where the agent stands and looks, who detects each view, and what the scene holds."""

@@ -31,6 +31,7 @@ DONE = "Done"
 _CAMEL = re.compile(r"[A-Z]+(?![a-z])|[A-Z]?[a-z]+|\d+")
 _ASCII_WORD = re.compile(r"[A-Za-z0-9]+")
 _SEPARATORS = re.compile(r"[\s_]+")
+_RESERVED = re.compile(r"[(),;]")  # the plan format's own punctuation cannot be part of a written name
 _ARTICLES = ("the ", "a ", "an ")
 
 
@@ -39,10 +40,12 @@ def natural_name(object_type: str) -> str:
 
     Acronyms stay upper case; words already separated by spaces or underscores stay
     separated; non-ASCII or punctuated tokens are kept as written (lower-cased) so that
-    distinct names stay distinct. Idempotent: ``natural_name(natural_name(x)) == natural_name(x)``.
+    distinct names stay distinct, except the format's own punctuation ``( ) , ;``, which
+    becomes a space so that a written name always fits a ``(Target: ...)`` clause.
+    Idempotent: ``natural_name(natural_name(x)) == natural_name(x)``.
     """
     words: list[str] = []
-    for token in _SEPARATORS.split(object_type.strip()):
+    for token in _SEPARATORS.split(_RESERVED.sub(" ", object_type).strip()):
         if not token:
             continue
         if _ASCII_WORD.fullmatch(token):
@@ -55,7 +58,7 @@ def natural_name(object_type: str) -> str:
 
 def _key(text: str) -> str:
     """Case-, space- and article-insensitive comparison key of a written name."""
-    text = _SEPARATORS.sub(" ", text.strip().casefold())
+    text = _SEPARATORS.sub(" ", _RESERVED.sub(" ", text).strip().casefold())
     for article in _ARTICLES:
         if text.startswith(article):
             text = text[len(article) :]
@@ -101,6 +104,11 @@ def resolve_name(text: str, objects: Sequence[str]) -> str | None:
     return _NameIndex(objects).resolve(text)
 
 
+def render_objects(objects: Iterable[str]) -> str:
+    """The object list as the prompt shows it: natural names, comma-separated, each once."""
+    return ", ".join(dict.fromkeys(n for n in map(natural_name, objects) if n))
+
+
 def _clean_text(text: str) -> str:
     """One line without parentheses: the step sentence as the format can carry it."""
     return " ".join(text.replace("(", " ").replace(")", " ").split())
@@ -138,7 +146,8 @@ _STEP_LINE = re.compile(r"^\s*(?:[-*•]\s*)?(?:step\s*)?(\d{1,3})\s*[.:)\-]\s*(
 _DONE_LINE = re.compile(r"^\s*(?:step\s*\d{1,3}\s*[.:)\-]\s*)?done\s*[.!]?\s*$", re.IGNORECASE)
 _TARGET_PAREN = re.compile(r"\(\s*targets?\s*:\s*([^()]*)\)\s*[.;]?\s*$", re.IGNORECASE)
 _TARGET_BARE = re.compile(r"[\s.;,]*\btargets?\s*:\s*(.*)$", re.IGNORECASE)
-_TARGET_SPLIT = re.compile(r"\s*(?:,|;|\band\b|&)\s*", re.IGNORECASE)
+_TARGET_SPLIT = re.compile(r"\s*[,;]\s*")
+_AND_SPLIT = re.compile(r"\s+(?:and|&)\s+", re.IGNORECASE)
 _WORD = re.compile(r"[A-Za-z]+")
 
 
@@ -193,6 +202,22 @@ def _split_targets(body: str) -> tuple[str, list[str] | None]:
     return body[: match.start()].rstrip(), [t for t in written if t]
 
 
+def _resolve_target(name: str, index: _NameIndex, targets: list[str], unknown: list[str]) -> None:
+    """Add the scene type ``name`` writes to ``targets``, or ``name`` to ``unknown``.
+
+    "mug and cup" is one target only when no listed name says so; else it is split at "and".
+    """
+    resolved = index.resolve(name) or (PERSON if _key(name) == PERSON else None)
+    if resolved is None and _AND_SPLIT.search(name):
+        for part in _AND_SPLIT.split(name):
+            _resolve_target(part, index, targets, unknown)
+    elif resolved is None:
+        if name not in unknown:
+            unknown.append(name)
+    elif resolved not in targets:
+        targets.append(resolved)
+
+
 def parse_plan(text: str, objects: Sequence[str]) -> ParsedPlan:
     """Steps of a plan written as text, resolved against the scene's ``objects``; never raises."""
     index = _NameIndex(objects)
@@ -215,11 +240,6 @@ def parse_plan(text: str, objects: Sequence[str]) -> ParsedPlan:
         else:
             targets = []
             for name in written:
-                resolved = index.resolve(name) or (PERSON if _key(name) == PERSON else None)
-                if resolved is None:
-                    if name not in plan.unknown_targets:
-                        plan.unknown_targets.append(name)
-                elif resolved not in targets:
-                    targets.append(resolved)
+                _resolve_target(name, index, targets, plan.unknown_targets)
         plan.steps.append(PlanStep(index=int(match.group(1)), action=action, targets=targets, text=sentence))
     return plan

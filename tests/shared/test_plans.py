@@ -166,3 +166,20 @@ def test_parse_never_raises(text: str, objects: list[str]) -> None:
     for step in plan.steps:
         assert step.action in ATOMIC_ACTIONS
         assert all(t in objects or t == PERSON for t in step.targets)
+
+
+def test_reserved_punctuation_and_and_in_names() -> None:
+    objects = ["Lamp (old)", "Salt and Pepper", "Mug, blue", "Bowl"]
+    assert [natural_name(o) for o in objects] == ["lamp old", "salt and pepper", "mug blue", "bowl"]
+    steps = [PlanStep(index=1, action="Grasp", targets=objects, text="Grasp them all")]
+    assert parse_plan(format_plan(steps), objects).steps == steps
+    plan = parse_plan("Step 1. Grasp both (Target: bowl and lamp old)", objects)
+    assert plan.steps[0].targets == ["Bowl", "Lamp (old)"]
+
+
+def test_render_objects() -> None:
+    from tapa_shared.plans import render_objects
+
+    assert render_objects(["Television", "RemoteControl", "TVStand", "Television", "()"]) == (
+        "television, remote control, TV stand"
+    )

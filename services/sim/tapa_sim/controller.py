@@ -1,0 +1,323 @@
+"""``tapa_sim.Controller``: AI2-THOR's ``Controller`` API over the built-in simulator.
+
+Code written for ``ai2thor.controller.Controller`` runs against it for the supported actions:
+
+    c = Controller(scene="FloorPlan21", width=320, height=240, fieldOfView=90, gridSize=0.25)
+    event = c.step(action="GetReachablePositions")
+    p = event.metadata["actionReturn"][0]
+    event = c.step(action="Teleport", position=p, rotation=dict(x=0, y=90, z=0), horizon=30)
+    event.frame, event.depth_frame, event.instance_masks, event.metadata["objects"]
+
+Supported actions: Teleport, TeleportFull, RotateLeft, RotateRight, LookUp, LookDown,
+MoveAhead, MoveBack, MoveLeft, MoveRight, GetReachablePositions, Pass, Done. A failed action
+(unknown name, bad argument, unreachable pose) returns an event with
+``lastActionSuccess=False`` and an ``errorMessage``, as AI2-THOR does; an unknown scene in the
+constructor or ``reset`` raises ``ValueError``, as AI2-THOR does.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import inspect
+import math
+from typing import Any
+
+import numpy as np
+from tapa_shared.errors import TapaError
+
+from .config import SimSettings
+from .drawing import type_colour
+from .geometry import RES
+from .metadata import SceneObject, catalog
+from .simulator import Frame, LoadedScene, check_grid, check_number, check_size
+
+# AI2-THOR initialisation parameters this controller understands, with their defaults.
+INIT_DEFAULTS: dict[str, Any] = {
+    "width": 300,
+    "height": 300,
+    "fieldOfView": 90.0,
+    "gridSize": 0.25,
+    "visibilityDistance": 1.5,
+    "rotateStepDegrees": 90.0,
+    "maxUpwardLookAngle": 30.0,
+    "maxDownwardLookAngle": 60.0,
+}
+# Accepted for compatibility and ignored: depth and masks are always rendered here.
+IGNORED_INIT = frozenset(
+    {
+        "agentMode",
+        "snapToGrid",
+        "renderDepthImage",
+        "renderInstanceSegmentation",
+        "renderSemanticSegmentation",
+        "quality",
+        "headless",
+        "platform",
+        "server_timeout",
+        "server_start_timeout",
+    }
+)
+
+
+def _vec(x: float, y: float, z: float) -> dict[str, float]:
+    return {"x": x, "y": y, "z": z}
+
+
+def _object_metadata(obj: SceneObject, visible: bool, distance: float) -> dict[str, Any]:
+    (x0, y0, z0), (x1, y1, z1) = obj.box_min, obj.box_max
+    corners = [[x, y, z] for x in (x1, x0) for y in (y1, y0) for z in (z1, z0)]
+    return {
+        "objectId": obj.object_id,
+        "objectType": obj.object_type,
+        "name": obj.name,
+        "position": _vec(*obj.position),
+        "rotation": _vec(*obj.rotation),
+        "axisAlignedBoundingBox": {"center": _vec(*obj.center), "size": _vec(*obj.size), "cornerPoints": corners},
+        "objectOrientedBoundingBox": None,
+        "visible": visible,
+        "isInteractable": visible,
+        "distance": distance,
+        "pickupable": obj.pickupable,
+        "openable": obj.openable,
+        "toggleable": obj.toggleable,
+        "sliceable": obj.sliceable,
+        "receptacle": obj.receptacle,
+        "moveable": obj.moveable,
+        "isOpen": obj.is_open,
+        "isToggled": obj.is_toggled,
+        "isPickedUp": False,
+        "parentReceptacles": list(obj.parents) or None,
+        "receptacleObjectIds": list(obj.contents) or None,
+    }
+
+
+class Event:
+    """What ``step`` returns: ``metadata`` as AI2-THOR names it, plus the frames."""
+
+    def __init__(self, metadata: dict[str, Any], frame: Frame, objects: tuple[SceneObject, ...]):
+        self.metadata = metadata
+        self.frame = frame.rgb  # H×W×3 uint8
+        self.depth_frame = frame.depth  # H×W float32 metres
+        self.instance_ids = frame.ids  # H×W int32 object index (-1 none); not in AI2-THOR
+        self._instances = frame.instances
+        self._objects = objects
+        self.screen_width = metadata["screenWidth"]
+        self.screen_height = metadata["screenHeight"]
+
+    def __bool__(self) -> bool:
+        return bool(self.metadata["lastActionSuccess"])
+
+    def __repr__(self) -> str:
+        m = self.metadata
+        return (
+            f"<tapa_sim.Event {m['sceneName']} lastAction={m['lastAction']} "
+            f"lastActionSuccess={m['lastActionSuccess']} errorMessage={m['errorMessage']!r}>"
+        )
+
+    @functools.cached_property
+    def instance_masks(self) -> dict[str, np.ndarray]:
+        """objectId -> H×W bool mask, for every object with pixels in the frame (as AI2-THOR)."""
+        return {oid: self.instance_ids == index for index, oid in self._instances.items()}
+
+    @functools.cached_property
+    def object_id_to_color(self) -> dict[str, tuple[int, int, int]]:
+        return {o.object_id: _id_colour(o.object_id) for o in self._objects}
+
+    @functools.cached_property
+    def color_to_object_id(self) -> dict[tuple[int, int, int], str]:
+        return {c: oid for oid, c in self.object_id_to_color.items()}
+
+    @functools.cached_property
+    def instance_segmentation_frame(self) -> np.ndarray:
+        """H×W×3 uint8, one colour per object (``object_id_to_color``), black for none."""
+        lut = np.zeros((len(self._objects) + 1, 3), dtype=np.uint8)
+        for i, o in enumerate(self._objects):
+            lut[i + 1] = self.object_id_to_color[o.object_id]
+        return lut[self.instance_ids + 1]
+
+    def objects_by_type(self, object_type: str) -> list[dict[str, Any]]:
+        return [o for o in self.metadata["objects"] if o["objectType"] == object_type]
+
+
+def _id_colour(object_id: str) -> tuple[int, int, int]:
+    r, g, b = type_colour(object_id)  # stable hash colour, per id rather than per type
+    return (int(r * 255), int(g * 255), int(b * 255))
+
+
+class ActionError(Exception):
+    """An action that fails the AI2-THOR way: lastActionSuccess False with this message."""
+
+
+class Controller:
+    def __init__(self, scene: str = "FloorPlan1", settings: SimSettings | None = None, **init_params: Any):
+        self._settings = settings or SimSettings()
+        self._params = dict(INIT_DEFAULTS)
+        self._loaded: LoadedScene | None = None
+        self.last_event: Event | None = None
+        self.reset(scene, **init_params)
+
+    # --- lifecycle -------------------------------------------------------------------
+
+    def reset(self, scene: str | None = None, **init_params: Any) -> Event:
+        """Load ``scene`` (or reload the current one) with updated parameters; the agent goes to the start."""
+        unknown = set(init_params) - set(INIT_DEFAULTS) - IGNORED_INIT
+        if unknown:
+            raise ValueError(f"unsupported initialization parameter(s): {', '.join(sorted(unknown))}")
+        params = {**self._params, **{k: v for k, v in init_params.items() if k in INIT_DEFAULTS}}
+        try:
+            check_size(params["width"], params["height"], params["fieldOfView"], self._settings)
+            check_grid(params["gridSize"])
+            for name in ("visibilityDistance", "rotateStepDegrees", "maxUpwardLookAngle", "maxDownwardLookAngle"):
+                check_number(params[name], name)
+        except TapaError as exc:
+            raise ValueError(exc.message) from None
+        name = scene if scene is not None else self._loaded.name if self._loaded else None
+        data = catalog(self._settings.cache_dir).get(name) if isinstance(name, str) else None
+        if data is None:
+            raise ValueError(f"Scene {name!r} not contained in build (iTHOR FloorPlan1-30, 201-230, 301-330, 401-430)")
+        self._params = params
+        settings = dataclasses.replace(self._settings, visibility_distance=float(params["visibilityDistance"]))
+        if self._loaded is None or self._loaded.name != data.name or self._loaded.settings != settings:
+            if self._loaded is not None:
+                self._loaded.close()
+            self._loaded = LoadedScene(data, settings)
+        sx, sz = self._loaded.nav.start
+        self._pose = [sx, sz, 0.0, 0.0]  # x, z, yaw, horizon
+        return self._event("Initialize", True, "", None)
+
+    def stop(self) -> None:
+        if self._loaded is not None:
+            self._loaded.close()
+            self._loaded = None
+
+    def __enter__(self) -> Controller:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.stop()
+
+    @property
+    def scene(self) -> str | None:
+        return self._loaded.name if self._loaded else None
+
+    # --- actions ---------------------------------------------------------------------
+
+    def step(self, action: str | dict | None = None, **action_args: Any) -> Event:
+        if isinstance(action, dict):
+            action_args = {**action, **action_args}
+            action = action_args.pop("action", None)
+        if self._loaded is None:
+            raise RuntimeError("controller is stopped: call reset(scene=...) first")
+        handler = self._ACTIONS.get(action) if isinstance(action, str) else None
+        if handler is None:
+            return self._event(str(action), False, f"Invalid action: {action!r}", None)
+        try:
+            inspect.signature(handler).bind(self, **action_args)
+        except TypeError as exc:  # unknown or missing arguments
+            return self._event(action, False, f"{action}: {exc}", None)
+        try:
+            result = handler(self, **action_args)
+        except ActionError as exc:
+            return self._event(action, False, str(exc), None)
+        except TapaError as exc:
+            return self._event(action, False, exc.message, None)
+        return self._event(action, True, "", result)
+
+    def _teleport(self, position=None, rotation=None, horizon=None, standing=True, x=None, y=None, z=None) -> None:
+        if position is not None:
+            if not isinstance(position, dict) or "x" not in position or "z" not in position:
+                raise ActionError("position must be a dict with x, y, z")
+            x, z = position["x"], position["z"]
+        cur_x, cur_z, yaw, hor = self._pose
+        x = cur_x if x is None else x
+        z = cur_z if z is None else z
+        if rotation is not None:
+            yaw = check_number(rotation.get("y") if isinstance(rotation, dict) else rotation, "rotation")
+        if horizon is not None:
+            hor = check_number(horizon, "horizon")
+        if standing is not True:
+            raise ActionError("only the standing agent is simulated (standing=True)")
+        x, z, hor = self._loaded.check_pose(x, z, hor)
+        self._pose = [x, z, yaw % 360.0, hor]
+
+    def _teleport_full(self, position, rotation, horizon, standing=True) -> None:
+        self._teleport(position=position, rotation=rotation, horizon=horizon, standing=standing)
+
+    def _rotate(self, sign: float, degrees=None) -> None:
+        d = check_number(self._params["rotateStepDegrees"] if degrees is None else degrees, "degrees")
+        self._pose[2] = (self._pose[2] + sign * d) % 360.0
+
+    def _look(self, sign: float, degrees=30.0) -> None:
+        new = self._pose[3] + sign * check_number(degrees, "degrees")
+        up, down = self._params["maxUpwardLookAngle"], self._params["maxDownwardLookAngle"]
+        if not -up - 1e-6 <= new <= down + 1e-6:
+            raise ActionError(f"can't look beyond {up:g} degrees up or {down:g} degrees down (horizon {new:g})")
+        self._pose[3] = new
+
+    def _move(self, angle: float, moveMagnitude=None) -> None:  # noqa: N803 - AI2-THOR's name
+        dist = check_number(self._params["gridSize"] if moveMagnitude is None else moveMagnitude, "moveMagnitude")
+        x, z, yaw, _ = self._pose
+        heading = math.radians(yaw + angle)
+        tx, tz = x + dist * math.sin(heading), z + dist * math.cos(heading)
+        steps = max(1, math.ceil(abs(dist) / RES))
+        for k in range(1, steps + 1):  # the whole path must be free, not only the end
+            if not self._loaded.nav.standable(x + (tx - x) * k / steps, z + (tz - z) * k / steps):
+                raise ActionError(f"{self._loaded.name}: blocked moving {dist:g} m from ({x:g}, {z:g})")
+        self._pose[0], self._pose[1] = round(tx, 4), round(tz, 4)
+
+    def _reachable(self) -> list[dict[str, float]]:
+        nav = self._loaded.nav
+        y = nav.agent_y
+        return [_vec(px, y, pz) for px, pz in nav.reachable(check_grid(self._params["gridSize"]))]
+
+    _ACTIONS = {
+        "Teleport": _teleport,
+        "TeleportFull": _teleport_full,
+        "RotateRight": lambda self, degrees=None: self._rotate(1.0, degrees),
+        "RotateLeft": lambda self, degrees=None: self._rotate(-1.0, degrees),
+        "LookDown": lambda self, degrees=30.0: self._look(1.0, degrees),
+        "LookUp": lambda self, degrees=30.0: self._look(-1.0, degrees),
+        "MoveAhead": lambda self, moveMagnitude=None: self._move(0.0, moveMagnitude),  # noqa: N803
+        "MoveRight": lambda self, moveMagnitude=None: self._move(90.0, moveMagnitude),  # noqa: N803
+        "MoveBack": lambda self, moveMagnitude=None: self._move(180.0, moveMagnitude),  # noqa: N803
+        "MoveLeft": lambda self, moveMagnitude=None: self._move(270.0, moveMagnitude),  # noqa: N803
+        "GetReachablePositions": _reachable,
+        "Pass": lambda self: None,
+        "Done": lambda self: None,
+    }
+
+    # --- events ----------------------------------------------------------------------
+
+    def _event(self, action: str, success: bool, error: str, result: Any) -> Event:
+        loaded = self._loaded
+        x, z, yaw, hor = self._pose
+        w, h, fov = int(self._params["width"]), int(self._params["height"]), float(self._params["fieldOfView"])
+        frame = loaded.render(x, z, yaw, hor, w, h, fov)
+        eye = (x, loaded.nav.room.floor_y + loaded.settings.camera_height, z)
+        visible = set(frame.visible)
+        objects = [
+            _object_metadata(o, o.object_id in visible, round(math.dist(eye, o.center), 4)) for o in loaded.data.objects
+        ]
+        metadata = {
+            "sceneName": loaded.name,
+            "lastAction": action,
+            "lastActionSuccess": success,
+            "errorMessage": error,
+            "actionReturn": result,
+            "agent": {
+                "name": "agent",
+                "position": _vec(x, loaded.nav.agent_y, z),
+                "rotation": _vec(0.0, yaw, 0.0),
+                "cameraHorizon": hor,
+                "isStanding": True,
+                "inHighFrictionArea": False,
+            },
+            "cameraPosition": _vec(*eye),
+            "objects": objects,
+            "fov": fov,
+            "screenWidth": w,
+            "screenHeight": h,
+        }
+        self.last_event = Event(metadata, frame, loaded.data.objects)
+        return self.last_event

@@ -148,7 +148,7 @@ class Embedder:
 class LabelMapper:
     """Thread-safe mapper with caches per vocabulary; the embedder loads on first need."""
 
-    def __init__(self, embedding: bool = True, model_dir: str = "", threshold: float = 0.6):
+    def __init__(self, embedding: bool = True, model_dir: str = "", threshold: float = 0.55):
         self.threshold = threshold
         self._want_embedding = embedding
         self._model_dir = Path(model_dir) if model_dir else None

@@ -96,10 +96,8 @@ def test_cli_detect_on_an_image_file(tiny_models, tmp_path):
 
 
 def test_serve_with_a_bad_model_dir_exits_1_with_a_clear_message(tmp_path):
-    out = subprocess.run(
-        [str(VENV_BIN / "tapa-detector"), "serve", "--backend", "grounding-dino", "--model-dir", str(tmp_path / "nope")],
-        capture_output=True, text=True, timeout=120,
-    )  # fmt: skip
+    args = ["serve", "--backend", "grounding-dino", "--model-dir", str(tmp_path / "nope")]
+    out = subprocess.run([str(VENV_BIN / "tapa-detector"), *args], capture_output=True, text=True, timeout=120)
     assert out.returncode == 1
     assert "does not exist" in out.stderr
     unknown = subprocess.run(

@@ -65,10 +65,8 @@ def test_replicas_share_frames_and_none_is_lost_when_one_is_killed(processes, se
     assert wait_until(lambda: set(names) <= set(pool.replicas()), 10)
 
     # The error model draws per frame from seed + frame id: every replica gives the same answer.
-    same = [
-        msgspec.to_builtins(bus.request(session, keys.detector_detect(n), request("same", seed=3), DetectReply).detections)
-        for n in names
-    ]
+    frame = request("same", seed=3)
+    same = [bus.request(session, keys.detector_detect(n), frame, DetectReply).detections for n in names]
     assert same[0] == same[1] == same[2]
 
     frames = 150

@@ -301,6 +301,9 @@ class PlanReply(Message):
     prompt_tokens: int = 0
     completion_tokens: int = 0
     timings: dict[str, float] = {}
+    # Why decoding ended: done (the plan said Done), max_steps, repeat (a step repeated an
+    # earlier one: the model looped), length (max_tokens), stop (end token or a new prompt block).
+    finish_reason: str = ""
 
 
 # --- gateway ---------------------------------------------------------------------------

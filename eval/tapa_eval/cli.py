@@ -1,0 +1,402 @@
+"""``tapa-eval`` (also ``tapa eval``): judge plans against the simulator's ground truth and report.
+
+Commands: ``run`` (one configuration; the default, so ``tapa-eval --tasks F`` runs), ``compare``
+(the paper's comparisons, one combined table), ``check`` (validate a task file and its reference
+plans), ``judge`` (one plan text in one scene), ``report`` (re-render reports from results files).
+Exit codes: 0 done, 1 failure (stack unreachable, a reference plan fails), 2 bad usage or a task
+file refused under ``--strict``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+
+import click
+import msgspec
+from tapa_shared.bus import setup_logging
+from tapa_shared.config import BusConfig, ConfigError, load
+from tapa_shared.errors import TapaError
+from tapa_shared.schemas import PlanOptions
+from tqdm import tqdm
+
+from . import report
+from .judge import judge as judge_plan
+from .planners import BusPlanner, FilePlanner, OpenAIPlanner, Planner
+from .remote import Remote
+from .runner import RunInfo, encode, parse_object_source, prepare, results, run, sha256_of
+from .tasks import Problem, Task, load_tasks, reference_path
+
+
+@dataclasses.dataclass
+class EvalConfig:
+    """Section [eval] of the config file (env TAPA_EVAL_<FIELD>)."""
+
+    plan_timeout_s: float = 300.0
+    explore_timeout_s: float = 600.0
+    openai_url: str = ""  # e.g. http://127.0.0.1:8000 (the /v1 suffix is optional)
+    openai_model: str = ""
+    openai_api: str = "chat"  # chat (/v1/chat/completions) or completions (/v1/completions)
+    max_tokens: int = 384
+
+
+@dataclasses.dataclass(frozen=True)
+class Preset:
+    objects: str
+    planner: str
+    grammar: bool = True
+
+
+# The paper's comparisons on this system (Table 1 rows and the Table 2 image-collection strategies).
+PRESETS: dict[str, Preset] = {
+    "truth": Preset("truth", "bus"),
+    "truth-nogrammar": Preset("truth", "bus", grammar=False),
+    "none": Preset("none", "bus", grammar=False),  # the plain-LLaMA row: no object list to ground in
+    "traversal-g0.25-d60": Preset("explore:traversal:grid=0.25,rotation=60", "bus"),
+    "traversal-g0.75-d120": Preset("explore:traversal:grid=0.75,rotation=120", "bus"),
+    "random-n1": Preset("explore:random:ratio=1,rotation=60", "bus"),
+    "centre": Preset("explore:centre:rotation=60", "bus"),
+    "blockwise-g0.75-d60": Preset("explore:blockwise:grid=0.75,rotation=60", "bus"),
+    "openai": Preset("truth", "openai", grammar=False),  # the GPT-3.5 row: needs --openai-url/--openai-model
+    "reference": Preset("truth", "reference", grammar=False),  # the oracle: the stored reference plans
+}
+DEFAULT_COMPARE = [n for n in PRESETS if n not in ("openai", "reference")]
+
+
+class _DefaultToRun(click.Group):
+    """``tapa-eval --tasks F ...`` means ``tapa-eval run --tasks F ...``."""
+
+    def parse_args(self, ctx: click.Context, args: list[str]) -> list[str]:
+        if args and args[0].startswith("-") and args[0] not in ("-h", "--help"):
+            args = ["run", *args]
+        return super().parse_args(ctx, args)
+
+
+def _configs(path: str | None) -> tuple[BusConfig, EvalConfig]:
+    try:
+        return load(BusConfig, "bus", path), load(EvalConfig, "eval", path)
+    except ConfigError as exc:
+        raise click.UsageError(str(exc)) from None
+
+
+def _report_problems(problems: Sequence[Problem], source: str, strict: bool) -> None:
+    for p in problems:
+        click.echo(p.describe(source), err=True)
+    fatal = [p for p in problems if p.fatal]
+    if fatal and strict:
+        click.echo(f"{source}: refused (--strict): {len(fatal)} bad task line(s)", err=True)
+        sys.exit(2)
+    if fatal:
+        click.echo(f"{source}: skipping {len(fatal)} bad task line(s)", err=True)
+
+
+def _load(tasks_path: str, strict: bool, limit: int | None) -> tuple[list[Task], list[Problem]]:
+    tasks, problems = load_tasks(tasks_path)
+    _report_problems(problems, tasks_path, strict)
+    return (tasks[:limit] if limit else tasks), problems
+
+
+def _planner(kind: str, remote: Remote, cfg: EvalConfig, grammar: bool, seed: int, tasks_path: str) -> Planner:
+    if kind == "bus":
+        return BusPlanner(remote, PlanOptions(seed=seed, grammar=grammar))
+    if kind == "reference":
+        return FilePlanner(reference_path(tasks_path), "reference plans")
+    if kind.startswith("file:"):
+        return FilePlanner(kind[5:])
+    if kind == "openai":
+        if not cfg.openai_url or not cfg.openai_model:
+            raise click.UsageError("--planner openai needs --openai-url and --openai-model (or [eval] in --config)")
+        return OpenAIPlanner(cfg.openai_url, cfg.openai_model, cfg.openai_api, seed, max_tokens=cfg.max_tokens)
+    raise click.UsageError(f"--planner {kind!r}: use bus, openai, reference or file:PATH")
+
+
+def _run_one(
+    label: str,
+    ready: list,
+    problems: list[Problem],
+    objects: str,
+    planner: Planner,
+    remote: Remote,
+    tasks_path: str,
+    seed: int,
+):
+    try:
+        source = parse_object_source(objects, seed)
+    except ValueError as exc:
+        raise click.UsageError(str(exc)) from None
+    bar = tqdm(total=len(ready), desc=label, unit="task", file=sys.stderr, leave=False)
+    wins = 0
+
+    def tick(verdict) -> None:
+        nonlocal wins
+        wins += verdict.success
+        bar.set_postfix(success=f"{wins}/{bar.n + 1}")
+        bar.update()
+
+    try:
+        verdicts, timings, images = run(ready, source, planner, remote, tick)
+    finally:
+        bar.close()
+    info = RunInfo(
+        label=label,
+        tasks=tasks_path,
+        tasks_sha256=sha256_of(tasks_path),
+        objects=objects,
+        planner=planner.label,
+        seed=seed,
+    )
+    return results(info, verdicts, timings, images, problems)
+
+
+def _tasks_option(f):
+    return click.option(
+        "--tasks",
+        "tasks_path",
+        required=True,
+        type=click.Path(exists=True, dir_okay=False),
+        help="Task file (JSON Lines), e.g. eval/tasks/validation.jsonl.",
+    )(f)
+
+
+def _common(f):
+    for opt in reversed(
+        [
+            click.option("--config", "config_path", type=click.Path(dir_okay=False), help="TOML ([bus], [eval])."),
+            click.option("--seed", default=0, show_default=True, type=click.IntRange(0, 2**31 - 1), help="Seed."),
+            click.option("--strict", is_flag=True, help="Refuse the whole task file if any line is bad."),
+            click.option("--limit", type=click.IntRange(1), help="Only the first N tasks."),
+            click.option("--openai-url", help="OpenAI-compatible server, e.g. http://127.0.0.1:8000."),
+            click.option("--openai-model", help="Model name sent to the OpenAI-compatible server."),
+            click.option("--openai-api", type=click.Choice(["chat", "completions"]), help="Endpoint (default chat)."),
+            click.option("-v", "--verbose", is_flag=True, help="Debug logging."),
+        ]
+    ):
+        f = opt(f)
+    return f
+
+
+def _eval_config(config_path, openai_url, openai_model, openai_api) -> tuple[BusConfig, EvalConfig]:
+    bus_cfg, cfg = _configs(config_path)
+    cfg.openai_url = openai_url or cfg.openai_url
+    cfg.openai_model = openai_model or cfg.openai_model
+    cfg.openai_api = openai_api or cfg.openai_api
+    return bus_cfg, cfg
+
+
+def _fail(exc: TapaError) -> None:
+    raise click.ClickException(f"{exc.code}: {exc.message}")
+
+
+@click.group(cls=_DefaultToRun, context_settings={"help_option_names": ["-h", "--help"]})
+def main() -> None:
+    """TaPA-Bench: judge task plans against the simulator's ground truth; the paper's tables.
+
+    Needs the stack on the bus (router + sim; + planner for --planner bus; + explorer and
+    detector for --objects explore:*). `tapa-eval --tasks F ...` is `tapa-eval run --tasks F ...`.
+    """
+
+
+@main.command("run")
+@_tasks_option
+@click.option(
+    "--objects",
+    default="truth",
+    show_default=True,
+    help="What the planner is shown: truth | none | explore:<traversal|random|centre|blockwise>[:k=v,...] | file:PATH.",
+)
+@click.option(
+    "--planner",
+    "planner_kind",
+    default="bus",
+    show_default=True,
+    help="bus (tapa/planner/plan) | openai | reference (the tasks' reference plans) | file:PATH (JSONL {id, plan}).",
+)
+@click.option("--grammar/--no-grammar", default=True, show_default=True, help="Grammar-constrained decoding (bus).")
+@click.option("--label", help="Row label in the tables (default from the options).")
+@click.option("--out", type=click.Path(file_okay=False), help="Write results.json, report.md, report.png, latency.md.")
+@click.option("--json", "as_json", is_flag=True, help="Print the results as one JSON object on stdout.")
+@_common
+def run_cmd(
+    tasks_path, objects, planner_kind, grammar, label, out, as_json, config_path, seed, strict, limit,
+    openai_url, openai_model, openai_api, verbose,
+) -> None:  # fmt: skip
+    """Run one configuration: plan every task, judge it, summarise (Table 1 layout)."""
+    setup_logging(verbose)
+    bus_cfg, cfg = _eval_config(config_path, openai_url, openai_model, openai_api)
+    tasks, problems = _load(tasks_path, strict, limit)
+    label = label or f"{planner_kind}{'' if grammar or planner_kind != 'bus' else ' no-grammar'} / {objects}"
+    try:
+        with Remote(bus_cfg, cfg.explore_timeout_s, cfg.plan_timeout_s) as remote:
+            ready, scene_problems = prepare(tasks, remote)
+            _report_problems(scene_problems, tasks_path, strict)
+            planner = _planner(planner_kind, remote, cfg, grammar, seed, tasks_path)
+            res = _run_one(label, ready, problems + scene_problems, objects, planner, remote, tasks_path, seed)
+    except TapaError as exc:
+        _fail(exc)
+    if out:
+        for path in report.write_run(res, out):
+            click.echo(f"wrote {path}", err=True)
+    if as_json:
+        sys.stdout.write(encode(res).decode())
+    else:
+        click.echo(report.markdown(res).split("## Per task")[0].rstrip())
+
+
+@main.command("compare")
+@_tasks_option
+@click.option(
+    "--configs",
+    default=",".join(DEFAULT_COMPARE),
+    show_default=True,
+    help=f"Comma-separated presets: {', '.join(PRESETS)} (openai is added when --openai-url is given).",
+)
+@click.option("--out", required=True, type=click.Path(file_okay=False), help="Directory for every run and the table.")
+@click.option("--json", "as_json", is_flag=True, help="Print {config: summary} as JSON on stdout.")
+@_common
+def compare_cmd(
+    tasks_path, configs, out, as_json, config_path, seed, strict, limit, openai_url, openai_model, openai_api, verbose
+) -> None:
+    """Run the paper's comparisons (ground truth, grammar off, each exploration strategy, no list,
+    an OpenAI-compatible model) and write one combined Table-1-style report."""
+    setup_logging(verbose)
+    bus_cfg, cfg = _eval_config(config_path, openai_url, openai_model, openai_api)
+    names = [c.strip() for c in configs.split(",") if c.strip()]
+    if cfg.openai_url and "openai" not in names and configs == ",".join(DEFAULT_COMPARE):
+        names.append("openai")
+    unknown = [n for n in names if n not in PRESETS]
+    if unknown:
+        raise click.UsageError(f"unknown --configs {', '.join(unknown)}; presets: {', '.join(PRESETS)}")
+    tasks, problems = _load(tasks_path, strict, limit)
+    runs = []
+    try:
+        with Remote(bus_cfg, cfg.explore_timeout_s, cfg.plan_timeout_s) as remote:
+            ready, scene_problems = prepare(tasks, remote)
+            _report_problems(scene_problems, tasks_path, strict)
+            for name in names:
+                preset = PRESETS[name]
+                planner = _planner(preset.planner, remote, cfg, preset.grammar, seed, tasks_path)
+                res = _run_one(
+                    name, ready, problems + scene_problems, preset.objects, planner, remote, tasks_path, seed
+                )
+                report.write_run(res, Path(out) / name)
+                runs.append(res)
+                s = res.summary
+                click.echo(
+                    f"{name}: success {100 * s.success_rate:.2f} % (room avg {100 * s.room_avg_success_rate:.2f} %), "
+                    f"hallucination {100 * s.hallucination_rate:.2f} %, "
+                    f"counterfactual {100 * s.counterfactual_rate:.2f} %",
+                    err=True,
+                )
+    except TapaError as exc:
+        _fail(exc)
+    out_dir = Path(out)
+    (out_dir / "comparison.md").write_text(report.comparison_markdown(runs, tasks_path))
+    (out_dir / "comparison.png").write_bytes(report.chart(runs, "TaPA-Bench comparison"))
+    (out_dir / "latency.md").write_text(report.latency_markdown(runs))
+    summaries = {r.run.label: msgspec.to_builtins(r.summary) for r in runs}
+    (out_dir / "comparison.json").write_text(json.dumps(summaries, indent=2) + "\n")
+    click.echo(f"wrote {out_dir / 'comparison.md'}", err=True)
+    if as_json:
+        click.echo(json.dumps(summaries))
+    else:
+        click.echo(report.comparison_markdown(runs, tasks_path))
+
+
+@main.command("check")
+@_tasks_option
+@click.option("--reference", type=click.Path(dir_okay=False), help="Reference plans (default <tasks>_reference.jsonl).")
+@click.option("--config", "config_path", type=click.Path(dir_okay=False), help="TOML config ([bus]).")
+@click.option("--strict", is_flag=True, help="Fail on any bad task line.")
+@click.option("--json", "as_json", is_flag=True, help="Print the reference run's results as JSON.")
+def check_cmd(tasks_path, reference, config_path, strict, as_json) -> None:
+    """Validate a task file against the scenes and judge its reference plans (each must succeed)."""
+    bus_cfg, cfg = _configs(config_path)
+    tasks, problems = _load(tasks_path, strict, None)
+    ref = reference or str(reference_path(tasks_path))
+    try:
+        with Remote(bus_cfg) as remote:
+            ready, scene_problems = prepare(tasks, remote)
+            _report_problems(scene_problems, tasks_path, strict)
+            planner = FilePlanner(ref, "reference plans")
+            res = _run_one("reference", ready, problems + scene_problems, "truth", planner, remote, tasks_path, 0)
+    except TapaError as exc:
+        _fail(exc)
+    failed = [v for v in res.tasks if not v.success]
+    for v in failed:
+        why = v.error or "; ".join(c.reason for c in v.counterfactual) or ", ".join(v.hallucinated)
+        click.echo(f"{tasks_path}: [{v.id}] reference plan fails: goals {v.goals_met}/{v.goals_total} {why}", err=True)
+    rooms = {room: s.n_tasks for room, s in res.summary.per_room.items()}
+    scenes = len({v.scene for v in res.tasks})
+    ok = len(res.tasks) - len(failed)
+    click.echo(f"{len(res.tasks)} tasks in {scenes} scenes {rooms}: {ok} reference plans succeed")
+    if as_json:
+        sys.stdout.write(encode(res).decode())
+    if failed or any(p.fatal for p in problems + scene_problems):
+        sys.exit(1)
+
+
+@main.command("judge")
+@click.option("--scene", required=True, help="Scene id, e.g. FloorPlan21.")
+@click.option("--plan", "plan_file", required=True, type=click.File("r"), help="Plan text file ('-' for stdin).")
+@click.option("--goal", default="[]", help='Goal conditions as JSON, e.g. \'[["on", "Television"]]\'.')
+@click.option("--init", "init", default="[]", help="Initial-state conditions as JSON.")
+@click.option("--config", "config_path", type=click.Path(dir_okay=False), help="TOML config ([bus]).")
+@click.option("--json", "as_json", is_flag=True, help="Print the verdict as JSON.")
+def judge_cmd(scene, plan_file, goal, init, config_path, as_json) -> None:
+    """Judge one plan text in one scene (goal optional)."""
+    bus_cfg, _ = _configs(config_path)
+    try:
+        goal_list, init_list = json.loads(goal), json.loads(init)
+        if not isinstance(goal_list, list) or not isinstance(init_list, list):
+            raise ValueError("conditions must be JSON lists")
+        task = Task(id="cli", scene=scene, instruction="-", goal=goal_list, init=init_list)
+        task.goal_items()
+        task.init_predicates()
+    except ValueError as exc:
+        raise click.UsageError(f"--goal/--init: {exc}") from None
+    text = plan_file.read()
+    try:
+        with Remote(bus_cfg) as remote:
+            truth = remote.truth(scene)
+    except TapaError as exc:
+        _fail(exc)
+    verdict = judge_plan(task, text, truth.objects, truth.room)
+    if as_json:
+        click.echo(msgspec.json.encode(verdict).decode())
+        return
+    for s in verdict.steps:
+        mark = {"ok": "ok ", "hallucinated": "HAL", "counterfactual": "CF "}[s.status]
+        click.echo(f"{mark} {s.index:>2}. {s.action} {s.targets} -> {s.resolved} {s.reason}")
+    for line_text in verdict.unparsable:
+        click.echo(f"??? {line_text}")
+    click.echo(
+        f"executable: {verdict.executable}; goals {verdict.goals_met}/{verdict.goals_total}; success: {verdict.success}"
+    )
+
+
+@main.command("report")
+@click.argument("results_files", nargs=-1, required=True, type=click.Path(exists=True, dir_okay=False))
+@click.option("--out", required=True, type=click.Path(file_okay=False), help="Directory for the report.")
+def report_cmd(results_files, out) -> None:
+    """Re-render reports from results.json files (one: its report; several: a comparison)."""
+    from .runner import decode
+
+    try:
+        runs = [decode(Path(p).read_bytes()) for p in results_files]
+    except (msgspec.DecodeError, msgspec.ValidationError) as exc:
+        raise click.UsageError(f"not a tapa-eval results file: {exc}") from None
+    out_dir = Path(out)
+    if len(runs) == 1:
+        report.write_run(runs[0], out_dir)
+    else:
+        out_dir.mkdir(parents=True, exist_ok=True)
+        (out_dir / "comparison.md").write_text(report.comparison_markdown(runs, runs[0].run.tasks))
+        (out_dir / "comparison.png").write_bytes(report.chart(runs, "TaPA-Bench comparison"))
+    click.echo(f"wrote {out_dir}", err=True)
+
+
+if __name__ == "__main__":
+    main()

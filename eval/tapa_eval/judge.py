@@ -1,0 +1,124 @@
+"""The judge: parse a plan, run it in the executor, check the task's goal conditions.
+
+A plan is text in the paper's format (parsed with ``tapa_shared.plans.parse_plan`` against the
+judge's whole vocabulary, so that a hallucinated object is found even in prose) or a list of
+``PlanStep``. Verdict fields (stable, see eval/README.md): ``hallucinated`` (written targets
+naming nothing in the scene, aliases applied), ``counterfactual`` (steps whose preconditions
+fail, with the reason), ``executable`` (at least one step, no hallucination, no counterfactual
+step), ``goals_met``/``goals_total`` and ``success`` (executable and every goal condition met).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import msgspec
+from tapa_shared.plans import parse_plan
+from tapa_shared.schemas import ObjectInfo, PlanStep
+
+from . import aliases
+from .executor import World
+from .tasks import Task
+
+
+class StepVerdict(msgspec.Struct, kw_only=True):
+    index: int
+    action: str
+    targets: list[str]  # as the plan names them
+    resolved: list[str | None]  # the scene type each target was taken as ("person"; None: hallucinated)
+    text: str
+    status: str  # "ok" | "hallucinated" | "counterfactual"
+    reason: str = ""
+
+
+class Counterfactual(msgspec.Struct, kw_only=True):
+    step: int
+    action: str
+    reason: str
+
+
+class GoalVerdict(msgspec.Struct, kw_only=True):
+    condition: list  # the goal predicate as the task file writes it
+    met: bool
+
+
+class Verdict(msgspec.Struct, kw_only=True):
+    id: str
+    scene: str
+    room: str
+    instruction: str
+    steps: list[StepVerdict]
+    unparsable: list[str]  # plan lines that are not steps
+    hallucinated: list[str]  # written targets not in the scene, each once, in order
+    counterfactual: list[Counterfactual]
+    executable: bool
+    goals: list[GoalVerdict]
+    goals_met: int
+    goals_total: int
+    success: bool
+    plan_length: int
+    error: str = ""  # why no plan could be judged (objects or planner failed); the task then fails
+
+
+def _parse_text(text: str, scene_types: Sequence[str]) -> tuple[list[PlanStep], list[str]]:
+    base = list(dict.fromkeys([*aliases.vocabulary(), *scene_types]))
+    parsed = parse_plan(text, base)
+    if parsed.unknown_targets:
+        # Parse again with the unknown names listed too, so each step keeps all its targets in
+        # written order (Place and Pour read their targets by position); the judge resolves them.
+        parsed = parse_plan(text, [*base, *parsed.unknown_targets])
+    return parsed.steps, parsed.unparsable
+
+
+def judge(
+    task: Task, plan: str | Sequence[PlanStep], objects: Sequence[ObjectInfo], room: str = "", error: str = ""
+) -> Verdict:
+    """Judge ``plan`` for ``task`` in the scene made of ``objects`` (ground truth). Never raises for a bad plan."""
+    world = World(objects, task.init_predicates())
+    if isinstance(plan, str):
+        steps, unparsable = _parse_text(plan, sorted(world.types))
+    else:
+        steps, unparsable = list(plan), []
+    judged: list[StepVerdict] = []
+    hallucinated: list[str] = []
+    counterfactual: list[Counterfactual] = []
+    for step in steps:
+        resolutions = [aliases.resolve(t) for t in step.targets]
+        outcome = world.step(step.action, step.text, resolutions)
+        judged.append(
+            StepVerdict(
+                index=step.index,
+                action=step.action,
+                targets=list(step.targets),
+                resolved=outcome.resolved,
+                text=step.text,
+                status=outcome.status,
+                reason=outcome.reason,
+            )
+        )
+        if outcome.status == "hallucinated":
+            for name, typ in zip(step.targets, outcome.resolved, strict=True):
+                if typ is None and name not in hallucinated:
+                    hallucinated.append(name)
+        elif outcome.status == "counterfactual":
+            counterfactual.append(Counterfactual(step=step.index, action=step.action, reason=outcome.reason))
+    goals = [GoalVerdict(condition=raw, met=world.holds(name, args)) for raw, (name, args) in task.goal_items()]
+    met = sum(g.met for g in goals)
+    executable = bool(steps) and not hallucinated and not counterfactual and not error
+    return Verdict(
+        id=task.id,
+        scene=task.scene,
+        room=room,
+        instruction=task.instruction,
+        steps=judged,
+        unparsable=unparsable,
+        hallucinated=hallucinated,
+        counterfactual=counterfactual,
+        executable=executable,
+        goals=goals,
+        goals_met=met,
+        goals_total=len(goals),
+        success=executable and met == len(goals),
+        plan_length=len(steps),
+        error=error,
+    )

@@ -1,0 +1,157 @@
+"""Where plans come from: the planner service, any OpenAI-compatible endpoint, or a file of plans.
+
+Every planner returns plan text (or structured steps) that the judge parses the same way, so a
+model on the bus, GPT-3.5 behind an HTTP API and a stored reference plan are judged alike.
+"""
+
+from __future__ import annotations
+
+import os
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Protocol
+
+import httpx
+from tapa_shared.errors import ErrorCode, TapaError
+from tapa_shared.plans import format_plan, natural_name
+from tapa_shared.schemas import ATOMIC_ACTIONS, PlanOptions, PlanStep
+
+from .remote import Remote
+from .tasks import Task, read_references
+
+
+@dataclass
+class PlanResult:
+    plan: str | list[PlanStep]
+    model: str = ""
+    seconds: float = 0.0
+    completion_tokens: int = 0
+
+
+class Planner(Protocol):
+    label: str
+
+    def plan(self, task: Task, objects: list[str]) -> PlanResult: ...
+
+
+class BusPlanner:
+    """The planner service (``tapa/planner/plan``); the judge reads its raw text like any other plan."""
+
+    def __init__(self, remote: Remote, options: PlanOptions):
+        self.remote = remote
+        self.options = options
+        self.label = f"planner ({'grammar' if options.grammar else 'no grammar'})"
+
+    def plan(self, task: Task, objects: list[str]) -> PlanResult:
+        started = time.perf_counter()
+        reply = self.remote.plan(task.instruction, objects, self.options)
+        text = reply.raw if reply.raw.strip() else format_plan(reply.steps)
+        return PlanResult(text, reply.model, time.perf_counter() - started, reply.completion_tokens)
+
+
+class FilePlanner:
+    """Plans stored in a JSON Lines file ``{"id", "plan"}`` (text or steps), e.g. the reference plans."""
+
+    def __init__(self, path: str | Path, label: str | None = None):
+        self.path = Path(path)
+        if not self.path.is_file():
+            raise TapaError(ErrorCode.INVALID, f"plan file {self.path} does not exist")
+        self.plans, problems = read_references(self.path.read_text(encoding="utf-8", errors="replace"))
+        if problems:
+            first = problems[0].describe(str(self.path))
+            raise TapaError(ErrorCode.INVALID, f"{len(problems)} bad line(s) in {self.path}, first: {first}")
+        self.label = label or f"plans from {self.path.name}"
+
+    def plan(self, task: Task, objects: list[str]) -> PlanResult:
+        if task.id not in self.plans:
+            raise TapaError(ErrorCode.INVALID, f"{self.path.name} has no plan for task {task.id!r}")
+        plan = self.plans[task.id]
+        # Steps are written out in the paper's format so that they take the same path as model text.
+        return PlanResult(plan if isinstance(plan, str) else format_plan(plan), "file")
+
+
+# --- OpenAI-compatible HTTP endpoints (the paper's GPT-3.5 row) ---------------------------------
+
+SYSTEM_PROMPT = (
+    "You are the task planner of a household robot. Write a step-by-step plan for the instruction, "
+    "using only the objects listed as input. Every step uses exactly one of these actions: "
+    f"{', '.join(ATOMIC_ACTIONS)}. Write one step per line as "
+    "'Step N. <sentence> (Target: <objects>)' and end the plan with a line 'Done'."
+)
+_EXAMPLE_STEPS = [
+    PlanStep(index=1, action="Move", targets=["Fridge"], text="Move to the fridge"),
+    PlanStep(index=2, action="Pull", targets=["Fridge"], text="Pull the fridge door open"),
+    PlanStep(index=3, action="Grasp", targets=["Apple"], text="Grasp the apple"),
+    PlanStep(index=4, action="Move", targets=["person"], text="Move to the person"),
+    PlanStep(index=5, action="Release", targets=["Apple"], text="Release the apple into the person's hand"),
+]
+
+
+def prompt(instruction: str, objects: Sequence[str]) -> str:
+    """The paper's Alpaca layout, ``Instruction: X_q. Input: X_l. Response: X_a``, with one worked example."""
+    example = format_plan(_EXAMPLE_STEPS)
+    listed = ", ".join(natural_name(o) for o in objects) or "(no object list)"
+    return (
+        "Instruction: Bring me an apple from the fridge.\nInput: fridge, apple, counter top\n"
+        f"Response:\n{example}\n\nInstruction: {instruction}\nInput: {listed}\nResponse:\n"
+    )
+
+
+@dataclass
+class OpenAIPlanner:
+    """Plans from ``/v1/chat/completions`` or ``/v1/completions`` of any OpenAI-compatible server."""
+
+    base_url: str
+    model: str
+    api: str = "chat"  # "chat" or "completions"
+    seed: int = 0
+    temperature: float = 0.0
+    max_tokens: int = 384
+    timeout_s: float = 300.0
+    api_key: str = field(default_factory=lambda: os.environ.get("OPENAI_API_KEY", ""))
+    label: str = ""
+
+    def __post_init__(self) -> None:
+        if self.api not in ("chat", "completions"):
+            raise TapaError(ErrorCode.INVALID, f"--openai-api must be chat or completions, got {self.api!r}")
+        root = self.base_url.rstrip("/")
+        self.url = f"{root.removesuffix('/v1')}/v1/{'chat/completions' if self.api == 'chat' else 'completions'}"
+        headers = {"Authorization": f"Bearer {self.api_key}"} if self.api_key else {}
+        self.client = httpx.Client(timeout=self.timeout_s, headers=headers)
+        self.label = self.label or f"{self.model} (OpenAI API)"
+
+    def plan(self, task: Task, objects: list[str]) -> PlanResult:
+        text = prompt(task.instruction, objects)
+        body: dict = {
+            "model": self.model,
+            "temperature": self.temperature,
+            "max_tokens": self.max_tokens,
+            "seed": self.seed,
+        }
+        if self.api == "chat":
+            body["messages"] = [{"role": "system", "content": SYSTEM_PROMPT}, {"role": "user", "content": text}]
+        else:
+            body["prompt"] = f"{SYSTEM_PROMPT}\n\n{text}"
+            body["stop"] = ["\nInstruction:", "\nDone"]
+        started = time.perf_counter()
+        try:
+            response = self.client.post(self.url, json=body)
+        except httpx.TransportError as exc:
+            raise TapaError(ErrorCode.UNAVAILABLE, f"no OpenAI-compatible server at {self.url}: {exc}") from None
+        seconds = time.perf_counter() - started
+        if response.status_code != 200:
+            raise TapaError(ErrorCode.INVALID, f"{self.url} answered {response.status_code}: {response.text[:300]}")
+        try:
+            data = response.json()
+            choice = data["choices"][0]
+            content = choice["message"]["content"] if self.api == "chat" else choice["text"]
+        except (ValueError, KeyError, IndexError, TypeError) as exc:
+            raise TapaError(ErrorCode.MALFORMED, f"{self.url} sent no completion text: {exc!r}") from None
+        usage = data.get("usage") or {}
+        model = str(data.get("model") or self.model)
+        return PlanResult(content or "", model, seconds, usage.get("completion_tokens", 0))
+
+    def close(self) -> None:
+        self.client.close()

@@ -1,0 +1,209 @@
+"""Reports: the paper's Table 1 layout in Markdown, failure shares, and a bar chart (matplotlib, Agg).
+
+``report.md`` and ``report.png`` depend only on the verdicts, so a seeded run reproduces them
+byte for byte; wall-clock latency goes to ``latency.md`` (it differs between any two runs).
+"""
+
+from __future__ import annotations
+
+import io
+from collections.abc import Sequence
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+
+from .runner import ROOMS, Results, RoomSummary, encode  # noqa: E402
+
+ROOM_LABELS = {"Kitchen": "Kitchen", "LivingRoom": "Living", "Bedroom": "Bedroom", "Bathroom": "Bathroom"}
+COLUMNS = [*ROOM_LABELS.values(), "Avg"]
+
+
+def _pct(value: float) -> str:
+    return f"{100 * value:.2f}"
+
+
+def _table(header: Sequence[str], rows: Sequence[Sequence[str]]) -> list[str]:
+    lines = ["| " + " | ".join(header) + " |", "|" + "|".join(["---", *["---:"] * (len(header) - 1)]) + "|"]
+    lines += ["| " + " | ".join(row) + " |" for row in rows]
+    return lines
+
+
+def _room_cells(res: Results, metric: str, avg: float | None = None) -> list[str]:
+    per_room = res.summary.per_room
+    cells = [_pct(getattr(per_room[r], metric)) if r in per_room else "–" for r in ROOMS]
+    return [*cells, _pct(getattr(res.summary, metric) if avg is None else avg)]
+
+
+def table1_row(res: Results) -> list[str]:
+    """Success per room type and their mean (the paper's Avg), in percent."""
+    return [res.run.label, *_room_cells(res, "success_rate", res.summary.room_avg_success_rate)]
+
+
+def _failure_rows(res: Results) -> list[list[str]]:
+    blocks: list[RoomSummary | None] = [res.summary.per_room.get(r) for r in ROOMS] + [res.summary]
+
+    def row(name: str, fmt) -> list[str]:
+        return [name, *[fmt(b) if b is not None else "–" for b in blocks]]
+
+    return [
+        row("success %", lambda b: _pct(b.success_rate)),
+        row("executable %", lambda b: _pct(b.executable_rate)),
+        row("hallucination %", lambda b: _pct(b.hallucination_rate)),
+        row("counterfactual %", lambda b: _pct(b.counterfactual_rate)),
+        row("goal conditions met %", lambda b: _pct(b.goal_condition_rate)),
+        row("unparsable lines %", lambda b: _pct(b.unparsable_rate)),
+        row("no plan (error) %", lambda b: _pct(b.error_rate)),
+        row("mean plan length", lambda b: f"{b.mean_plan_length:.2f}"),
+        row("tasks", lambda b: str(b.n_tasks)),
+    ]
+
+
+def _first_reason(verdict) -> str:
+    if verdict.error:
+        return verdict.error
+    if verdict.counterfactual:
+        c = verdict.counterfactual[0]
+        return f"step {c.step} {c.action}: {c.reason}"
+    if not verdict.plan_length:
+        return "no steps"
+    return ""
+
+
+def markdown(res: Results) -> str:
+    s = res.summary
+    run = res.run
+    lines = [
+        f"# TaPA-Bench: {run.label}",
+        "",
+        f"Tasks `{run.tasks}` (sha256 {run.tasks_sha256[:12]}), {s.n_tasks} judged, {len(res.skipped)} skipped; "
+        f"objects `{run.objects}`; planner `{run.planner}`; seed {run.seed}.",
+        "",
+        "## Success rate (%), the paper's Table 1 layout",
+        "",
+        *_table(["planner", *COLUMNS], [table1_row(res)]),
+        "",
+        f"Avg is the mean of the room rates, as in the paper; over all tasks {_pct(s.success_rate)} % "
+        f"({round(s.success_rate * s.n_tasks)}/{s.n_tasks}).",
+        "",
+        "## Failure cases (% of tasks)",
+        "",
+        *_table(["", *ROOM_LABELS.values(), "All"], _failure_rows(res)),
+        "",
+    ]
+    if s.mean_images:
+        lines += [f"Images per scene (explorer): {s.mean_images:.1f}.", ""]
+    lines += ["## Per task", ""]
+    rows = [
+        [
+            v.id,
+            ROOM_LABELS.get(v.room, v.room),
+            "yes" if v.success else "no",
+            f"{v.goals_met}/{v.goals_total}",
+            str(v.plan_length),
+            ", ".join(v.hallucinated) or "–",
+            (_first_reason(v) or "–").replace("|", "/"),
+        ]
+        for v in res.tasks
+    ]
+    lines += _table(["task", "room", "success", "goals", "steps", "hallucinated", "first failure"], rows)
+    if res.skipped:
+        lines += ["", "## Skipped task lines", ""]
+        lines += [f"- line {k.line} {k.id or ''}: {k.error}" for k in res.skipped]
+    lines += ["", "Latency (wall clock, differs between runs): `latency.md`; every verdict: `results.json`.", ""]
+    return "\n".join(lines)
+
+
+def latency_markdown(runs: Sequence[Results]) -> str:
+    rows = []
+    for res in runs:
+        stages = res.timings.get("stages", {})
+        for stage in ("objects", "plan", "judge"):
+            st = stages.get(stage) or {}
+            if st:
+                rows.append([res.run.label, stage, *[f"{st[k]:.3f}" for k in ("median", "mean", "p90", "max")]])
+    lines = ["# TaPA-Bench latency (seconds per task)", ""]
+    lines += _table(["run", "stage", "median", "mean", "p90", "max"], rows)
+    return "\n".join([*lines, ""])
+
+
+def chart(runs: Sequence[Results], title: str) -> bytes:
+    """Grouped bars: success per room (+ Avg) per run, and hallucination/counterfactual shares per run."""
+    fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(12, 4.2), gridspec_kw={"width_ratios": [3, 2]})
+    width = 0.8 / max(1, len(runs))
+    for i, res in enumerate(runs):
+        values = [float(c) if c != "–" else 0.0 for c in table1_row(res)[1:]]
+        xs = [x + (i - (len(runs) - 1) / 2) * width for x in range(len(COLUMNS))]
+        ax1.bar(xs, values, width, label=res.run.label)
+    ax1.set_xticks(range(len(COLUMNS)), COLUMNS)
+    ax1.set_ylabel("success rate (%)")
+    ax1.set_ylim(0, 100)
+    ax1.set_title("Success by room type")
+    labels = [res.run.label for res in runs]
+    xs = range(len(runs))
+    hall = [100 * r.summary.hallucination_rate for r in runs]
+    counter = [100 * r.summary.counterfactual_rate for r in runs]
+    ax2.bar([x - 0.2 for x in xs], hall, 0.4, label="hallucination")
+    ax2.bar([x + 0.2 for x in xs], counter, 0.4, label="counterfactual")
+    ax2.set_xticks(list(xs), labels, rotation=30, ha="right", fontsize=8)
+    ax2.set_ylim(0, 100)
+    ax2.set_ylabel("% of tasks")
+    ax2.set_title("Failure cases")
+    ax2.legend(fontsize=8)
+    if len(runs) > 1:
+        ax1.legend(fontsize=7, ncol=2)
+    fig.suptitle(title)
+    fig.tight_layout()
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=100, metadata={"Software": None})
+    plt.close(fig)
+    return buf.getvalue()
+
+
+def write_run(res: Results, out: str | Path) -> list[Path]:
+    """``results.json``, ``report.md``, ``report.png`` and ``latency.md`` into ``out``."""
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    files = {
+        "results.json": encode(res),
+        "report.md": markdown(res).encode(),
+        "report.png": chart([res], f"TaPA-Bench: {res.run.label}"),
+        "latency.md": latency_markdown([res]).encode(),
+    }
+    for name, data in files.items():
+        (out / name).write_bytes(data)
+    return [out / name for name in files]
+
+
+def comparison_markdown(runs: Sequence[Results], tasks: str) -> str:
+    lines = [
+        "# TaPA-Bench comparison",
+        "",
+        f"Tasks `{tasks}`; every run judged against the simulator's ground truth.",
+        "",
+        "## Success rate (%), the paper's Table 1 layout",
+        "",
+        *_table(["planner", *COLUMNS], [table1_row(r) for r in runs]),
+        "",
+        "## Failure cases and plans (all tasks)",
+        "",
+    ]
+    rows = [
+        [
+            r.run.label,
+            f"`{r.run.objects}`",
+            _pct(r.summary.hallucination_rate),
+            _pct(r.summary.counterfactual_rate),
+            _pct(r.summary.executable_rate),
+            _pct(r.summary.goal_condition_rate),
+            f"{r.summary.mean_plan_length:.2f}",
+            f"{r.summary.mean_images:.1f}" if r.summary.mean_images else "–",
+            str(r.summary.n_tasks),
+        ]
+        for r in runs
+    ]
+    header = ["run", "objects", "halluc. %", "counterf. %", "exec. %", "goals %", "steps", "images", "tasks"]
+    lines += _table(header, rows)
+    return "\n".join([*lines, "", "Latency: `latency.md`.", ""])

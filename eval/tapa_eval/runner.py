@@ -1,0 +1,277 @@
+"""A benchmark run: tasks -> object lists -> plans -> verdicts -> summary (the results JSON).
+
+Ground truth always comes from the simulator (``tapa/sim/<scene>/truth``); what the planner
+is *shown* is chosen by the object source: ``truth`` (the scene's own types), ``none`` (no list:
+the paper's plain-LLaMA baseline), ``explore:<strategy>[:key=value,...]`` (the explorer's fused
+detections, ``ExploreParams`` fields as keys) or ``file:<path>`` (JSON ``{scene: [names]}``).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import statistics
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import msgspec
+from tapa_shared.errors import ErrorCode, TapaError
+from tapa_shared.schemas import ExploreParams, TruthReply
+
+from .executor import FLOOR, World
+from .judge import Verdict, judge
+from .planners import Planner
+from .remote import Remote
+from .tasks import Problem, Task, check_in_scene
+
+SCHEMA = "tapa-eval/1"
+ROOMS = ("Kitchen", "LivingRoom", "Bedroom", "Bathroom")
+STRATEGIES = ("traversal", "random", "centre", "blockwise")
+# Errors after which no later task can succeed either: stop the run instead of failing every task.
+FATAL_CODES = (ErrorCode.UNAVAILABLE,)
+
+
+@dataclass(frozen=True)
+class ObjectSource:
+    spec: str
+    kind: str  # truth | none | explore | file
+    strategy: str = ""
+    params: ExploreParams | None = None
+    lists: dict[str, list[str]] | None = None  # file: scene -> names
+
+
+def parse_object_source(spec: str, seed: int = 0) -> ObjectSource:
+    """``truth``, ``none``, ``explore:blockwise:grid=0.75,rotation=60`` or ``file:lists.json``; ValueError if bad."""
+    if spec in ("truth", "none"):
+        return ObjectSource(spec, spec)
+    if spec.startswith("file:"):
+        path = Path(spec[5:])
+        try:
+            lists = json.loads(path.read_text())
+        except (OSError, ValueError) as exc:
+            raise ValueError(f"--objects {spec}: cannot read a JSON object list file: {exc}") from None
+        if not isinstance(lists, dict) or not all(
+            isinstance(v, list) and all(isinstance(n, str) for n in v) for v in lists.values()
+        ):
+            raise ValueError(f"--objects {spec}: the file must be a JSON object {{scene: [names]}}")
+        return ObjectSource(spec, "file", lists=lists)
+    if spec.startswith("explore:"):
+        strategy, _, options = spec[8:].partition(":")
+        if strategy not in STRATEGIES:
+            raise ValueError(f"--objects {spec}: unknown strategy {strategy!r} (one of {', '.join(STRATEGIES)})")
+        values: dict[str, object] = {"seed": seed}
+        for item in filter(None, options.split(",")):
+            key, eq, value = item.partition("=")
+            if not eq:
+                raise ValueError(f"--objects {spec}: {item!r} is not key=value")
+            try:
+                values[key.strip()] = json.loads(value)
+            except ValueError:
+                values[key.strip()] = value
+        try:
+            params = msgspec.convert(values, ExploreParams)
+        except msgspec.ValidationError as exc:
+            fields = ", ".join(ExploreParams.__struct_fields__)
+            raise ValueError(f"--objects {spec}: {exc} (parameters: {fields})") from None
+        return ObjectSource(spec, "explore", strategy, params)
+    raise ValueError(f"--objects {spec!r}: use truth, none, explore:<{'|'.join(STRATEGIES)}>[:k=v,...] or file:PATH")
+
+
+def truth_names(truth: TruthReply) -> list[str]:
+    """The object list a planner is shown for ``--objects truth``: the scene's types, sorted, floor left out."""
+    return sorted({o.object_type for o in truth.objects} - {FLOOR})
+
+
+def object_list(source: ObjectSource, remote: Remote, truth: TruthReply) -> tuple[list[str], int]:
+    """The names the planner is shown for this scene, and how many images the explorer took."""
+    if source.kind == "truth":
+        return truth_names(truth), 0
+    if source.kind == "none":
+        return [], 0
+    if source.kind == "file":
+        assert source.lists is not None
+        if truth.scene not in source.lists:
+            raise TapaError(ErrorCode.INVALID, f"{source.spec} has no object list for {truth.scene}")
+        return list(source.lists[truth.scene]), 0
+    assert source.params is not None
+    reply = remote.explore(truth.scene, source.strategy, source.params)
+    return [o.name for o in reply.objects], reply.n_images
+
+
+# --- results ------------------------------------------------------------------------------------
+
+
+class RoomSummary(msgspec.Struct, kw_only=True):
+    n_tasks: int
+    success_rate: float
+    hallucination_rate: float
+    counterfactual_rate: float
+    executable_rate: float
+    goal_condition_rate: float  # goal conditions met / total, over all tasks
+    unparsable_rate: float  # share of plans with lines that are not steps
+    error_rate: float  # share of tasks with no plan (planner or explorer failed)
+    mean_plan_length: float
+
+
+class Summary(RoomSummary, kw_only=True):
+    per_room: dict[str, RoomSummary]
+    room_avg_success_rate: float  # mean of the room rates: the paper's "Avg" column
+    mean_images: float = 0.0  # images per scene taken by the explorer (explore:* only)
+
+
+class Skipped(msgspec.Struct, kw_only=True):
+    line: int
+    id: str
+    error: str
+
+
+class RunInfo(msgspec.Struct, kw_only=True):
+    label: str
+    tasks: str
+    tasks_sha256: str
+    objects: str
+    planner: str
+    seed: int
+
+
+class Results(msgspec.Struct, kw_only=True):
+    schema: str = SCHEMA
+    run: RunInfo
+    summary: Summary
+    tasks: list[Verdict]
+    skipped: list[Skipped]
+    timings: dict  # seconds; the only part of a run that differs between repeats
+
+
+def _share(flags: Sequence[bool]) -> float:
+    return round(sum(flags) / len(flags), 6) if flags else 0.0
+
+
+def _room_summary(verdicts: Sequence[Verdict]) -> RoomSummary:
+    goals_total = sum(v.goals_total for v in verdicts)
+    return RoomSummary(
+        n_tasks=len(verdicts),
+        success_rate=_share([v.success for v in verdicts]),
+        hallucination_rate=_share([bool(v.hallucinated) for v in verdicts]),
+        counterfactual_rate=_share([bool(v.counterfactual) for v in verdicts]),
+        executable_rate=_share([v.executable for v in verdicts]),
+        goal_condition_rate=round(sum(v.goals_met for v in verdicts) / goals_total, 6) if goals_total else 0.0,
+        unparsable_rate=_share([bool(v.unparsable) for v in verdicts]),
+        error_rate=_share([bool(v.error) for v in verdicts]),
+        mean_plan_length=round(statistics.fmean(v.plan_length for v in verdicts), 4) if verdicts else 0.0,
+    )
+
+
+def summarize(verdicts: Sequence[Verdict], images: Sequence[int] = ()) -> Summary:
+    per_room = {room: _room_summary([v for v in verdicts if v.room == room]) for room in ROOMS}
+    per_room = {room: s for room, s in per_room.items() if s.n_tasks}
+    overall = _room_summary(verdicts)
+    room_avg = round(statistics.fmean(s.success_rate for s in per_room.values()), 6) if per_room else 0.0
+    return Summary(
+        **msgspec.structs.asdict(overall),
+        per_room=per_room,
+        room_avg_success_rate=room_avg,
+        mean_images=round(statistics.fmean(images), 4) if images else 0.0,
+    )
+
+
+def _stage_stats(values: Sequence[float]) -> dict[str, float]:
+    if not values:
+        return {}
+    ordered = sorted(values)
+    return {
+        "median": round(statistics.median(ordered), 4),
+        "mean": round(statistics.fmean(ordered), 4),
+        "p90": round(ordered[min(len(ordered) - 1, int(0.9 * len(ordered)))], 4),
+        "max": round(ordered[-1], 4),
+    }
+
+
+def sha256_of(path: str | Path) -> str:
+    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+
+
+# --- running ------------------------------------------------------------------------------------
+
+
+def prepare(tasks: Sequence[Task], remote: Remote) -> tuple[list[tuple[Task, TruthReply]], list[Problem]]:
+    """Fetch every task's ground truth and check the task against its scene (unknown scene, goal types)."""
+    known = remote.scenes()
+    ready: list[tuple[Task, TruthReply]] = []
+    problems: list[Problem] = []
+    for task in tasks:
+        if task.scene not in known:
+            problems.append(Problem(task.line, task.id, f"unknown scene {task.scene!r} (the simulator has none such)"))
+            continue
+        truth = remote.truth(task.scene)
+        found = check_in_scene(task, World(truth.objects, task.init_predicates()))
+        problems.extend(found)
+        if not any(p.fatal for p in found):
+            ready.append((task, truth))
+    return ready, problems
+
+
+def run(
+    ready: Sequence[tuple[Task, TruthReply]],
+    source: ObjectSource,
+    planner: Planner,
+    remote: Remote,
+    on_task: Callable[[Verdict], None] | None = None,
+) -> tuple[list[Verdict], dict, list[int]]:
+    """Plan and judge every task; returns verdicts, timings and images per explored scene.
+
+    A failure for one task (planner timeout, explorer error) is that task's ``error`` and the
+    run goes on; ``unavailable`` (nobody serves the key) stops the run with a TapaError.
+    """
+    verdicts: list[Verdict] = []
+    per_task: dict[str, dict[str, float]] = {}
+    images: dict[str, int] = {}
+    started = time.perf_counter()
+    for task, truth in ready:
+        t0 = time.perf_counter()
+        error = ""
+        plan: object = ""
+        plan_seconds = 0.0
+        try:
+            objects, n_images = object_list(source, remote, truth)
+            if source.kind == "explore":
+                images[truth.scene] = n_images
+            t1 = time.perf_counter()
+            result = planner.plan(task, objects)
+            plan, plan_seconds = result.plan, result.seconds or (time.perf_counter() - t1)
+        except TapaError as exc:
+            if exc.code in FATAL_CODES:
+                raise
+            error = f"{exc.code}: {exc.message}"
+            t1 = time.perf_counter()
+        t2 = time.perf_counter()
+        verdict = judge(task, plan if not error else "", truth.objects, truth.room, error)  # type: ignore[arg-type]
+        t3 = time.perf_counter()
+        per_task[task.id] = {"objects": round(t1 - t0, 4), "plan": round(plan_seconds, 4), "judge": round(t3 - t2, 4)}
+        verdicts.append(verdict)
+        if on_task:
+            on_task(verdict)
+    timings = {
+        "total_s": round(time.perf_counter() - started, 3),
+        "stages": {s: _stage_stats([t[s] for t in per_task.values()]) for s in ("objects", "plan", "judge")},
+        "per_task": per_task,
+    }
+    return verdicts, timings, list(images.values())
+
+
+def results(
+    info: RunInfo, verdicts: list[Verdict], timings: dict, images: Sequence[int], problems: Sequence[Problem]
+) -> Results:
+    skipped = [Skipped(line=p.line, id=p.id, error=p.message) for p in problems if p.fatal]
+    return Results(run=info, summary=summarize(verdicts, images), tasks=verdicts, skipped=skipped, timings=timings)
+
+
+def encode(res: Results) -> bytes:
+    """The results JSON, indented, key order fixed: byte-identical for identical runs (timings aside)."""
+    return msgspec.json.format(msgspec.json.encode(res), indent=2) + b"\n"
+
+
+def decode(data: bytes) -> Results:
+    return msgspec.json.decode(data, type=Results)

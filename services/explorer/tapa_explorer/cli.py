@@ -75,6 +75,7 @@ def explore(scene, strategy, as_json, save_views, contact_sheet, config_path, ve
     from tapa_shared.schemas import ExploreParams, ExploreRequest
     from tqdm import tqdm
 
+    from . import strategies
     from .engine import Explorer
     from .sheet import Thumbnails, ViewSaver
 
@@ -84,7 +85,8 @@ def explore(scene, strategy, as_json, save_views, contact_sheet, config_path, ve
         request = msgspec.convert(
             {"scene": scene, "strategy": strategy, "params": msgspec.convert(params, ExploreParams)}, ExploreRequest
         )
-    except msgspec.ValidationError as exc:
+        strategies.check_params(request.strategy, request.params)
+    except (msgspec.ValidationError, TapaError) as exc:
         raise click.UsageError(str(exc)) from None
     saver = ViewSaver(save_views) if save_views else None
     thumbs = Thumbnails() if contact_sheet else None

@@ -43,6 +43,8 @@ def zenoh_config(bus: BusConfig) -> zenoh.Config:
     conf.insert_json5("scouting/multicast/enabled", json.dumps(bus.multicast))
     conf.insert_json5("connect/endpoints", json.dumps(bus.connect))
     conf.insert_json5("listen/endpoints", json.dumps(bus.listen))
+    if bus.user:
+        conf.insert_json5("transport/auth/usrpwd", json.dumps({"user": bus.user, "password": bus.password}))
     if bus.mode == "client":
         # Zenoh itself waits (and retries) for the router up to this long at open.
         conf.insert_json5("connect/timeout_ms", json.dumps(int(bus.connect_timeout_s * 1000)))
@@ -70,6 +72,8 @@ def open_router(router: RouterConfig) -> zenoh.Session:
     conf.insert_json5("mode", '"router"')
     conf.insert_json5("scouting/multicast/enabled", json.dumps(router.multicast))
     conf.insert_json5("listen/endpoints", json.dumps(router.listen))
+    if router.credentials_file:
+        conf.insert_json5("transport/auth/usrpwd", json.dumps({"dictionary_file": router.credentials_file}))
     if router.acl_file:
         with open(router.acl_file) as fh:
             conf.insert_json5("access_control", fh.read())

@@ -35,14 +35,19 @@ class BusConfig:
     # How long a client waits for its router before giving up (seconds).
     connect_timeout_s: float = 30.0
     request_timeout_s: float = 30.0
+    # Zenoh user-password authentication (the router checks them against its credentials file).
+    user: str = ""
+    password: str = ""
 
 
 @dataclasses.dataclass
 class RouterConfig:
     listen: list[str] = dataclasses.field(default_factory=lambda: ["tcp/127.0.0.1:7447"])
     multicast: bool = False
-    # Zenoh access-control file (JSON5) applied to the router, see docs/acl.json5.
+    # Zenoh access-control rules (JSON5, the `access_control` object), see docs/zenoh-acl.json5.
     acl_file: str = ""
+    # "user:password" lines; when set, every client must authenticate (BusConfig user/password).
+    credentials_file: str = ""
 
 
 def read_file(path: str | os.PathLike | None) -> dict[str, Any]:

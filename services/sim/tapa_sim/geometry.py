@@ -39,6 +39,7 @@ from .metadata import STRUCTURAL_TYPES, SceneData, SceneObject
 RES = 0.05  # free-floor raster resolution in metres
 AGENT_Y = 0.9  # AI2-THOR reports the agent's position this far above the floor
 MIN_CEILING = 2.5
+MAX_LATTICES = 8  # reachable lattices cached per scene (one per grid size)
 # Hung on walls: never in the way of the agent; a thick box of one of these is a broken box.
 WALL_TYPES = frozenset({"Window", "Painting", "Mirror", "Poster", "LightSwitch", "Blinds", "Curtains"})
 WALL_THICKNESS_MAX = 0.3
@@ -219,6 +220,8 @@ class Navigation:
         """Reachable (x, z) on a lattice of spacing ``grid`` anchored at the start, sorted by x then z."""
         key = round(float(grid), 6)
         if key not in self._lattices:
+            if len(self._lattices) >= MAX_LATTICES:  # any grid size may be asked: keep memory bounded
+                self._lattices.pop(next(iter(self._lattices)))
             self._lattices[key] = self._compute_lattice(key)
         return self._lattices[key]
 

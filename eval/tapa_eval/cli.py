@@ -27,7 +27,7 @@ from . import report
 from .judge import judge as judge_plan
 from .planners import BusPlanner, FilePlanner, OpenAIPlanner, Planner
 from .remote import Remote
-from .runner import RunInfo, encode, parse_object_source, prepare, results, run, sha256_of
+from .runner import ObjectSource, RunInfo, encode, parse_object_source, prepare, results, run, sha256_of
 from .tasks import Problem, Task, load_tasks, reference_path
 
 
@@ -113,28 +113,33 @@ def _planner(kind: str, remote: Remote, cfg: EvalConfig, grammar: bool, seed: in
     raise click.UsageError(f"--planner {kind!r}: use bus, openai, reference or file:PATH")
 
 
+def _source(objects: str, seed: int) -> ObjectSource:
+    try:
+        return parse_object_source(objects, seed)
+    except ValueError as exc:
+        raise click.UsageError(str(exc)) from None
+
+
 def _run_one(
     label: str,
     ready: list,
     problems: list[Problem],
-    objects: str,
+    source: ObjectSource,
     planner: Planner,
     remote: Remote,
     tasks_path: str,
     seed: int,
 ):
-    try:
-        source = parse_object_source(objects, seed)
-    except ValueError as exc:
-        raise click.UsageError(str(exc)) from None
+    if not ready:
+        raise click.ClickException(f"{tasks_path}: no task left to run")
     bar = tqdm(total=len(ready), desc=label, unit="task", file=sys.stderr, leave=False)
     wins = 0
 
     def tick(verdict) -> None:
         nonlocal wins
         wins += verdict.success
-        bar.set_postfix(success=f"{wins}/{bar.n + 1}")
         bar.update()
+        bar.set_postfix(success=f"{wins}/{bar.n}", refresh=False)
 
     try:
         verdicts, timings, images = run(ready, source, planner, remote, tick)
@@ -144,7 +149,7 @@ def _run_one(
         label=label,
         tasks=tasks_path,
         tasks_sha256=sha256_of(tasks_path),
-        objects=objects,
+        objects=source.spec,
         planner=planner.label,
         seed=seed,
     )
@@ -226,14 +231,15 @@ def run_cmd(
     """Run one configuration: plan every task, judge it, summarise (Table 1 layout)."""
     setup_logging(verbose)
     bus_cfg, cfg = _eval_config(config_path, openai_url, openai_model, openai_api)
+    source = _source(objects, seed)
     tasks, problems = _load(tasks_path, strict, limit)
     label = label or f"{planner_kind}{'' if grammar or planner_kind != 'bus' else ' no-grammar'} / {objects}"
     try:
         with Remote(bus_cfg, cfg.explore_timeout_s, cfg.plan_timeout_s) as remote:
+            planner = _planner(planner_kind, remote, cfg, grammar, seed, tasks_path)
             ready, scene_problems = prepare(tasks, remote)
             _report_problems(scene_problems, tasks_path, strict)
-            planner = _planner(planner_kind, remote, cfg, grammar, seed, tasks_path)
-            res = _run_one(label, ready, problems + scene_problems, objects, planner, remote, tasks_path, seed)
+            res = _run_one(label, ready, problems + scene_problems, source, planner, remote, tasks_path, seed)
     except TapaError as exc:
         _fail(exc)
     if out:
@@ -278,9 +284,8 @@ def compare_cmd(
             for name in names:
                 preset = PRESETS[name]
                 planner = _planner(preset.planner, remote, cfg, preset.grammar, seed, tasks_path)
-                res = _run_one(
-                    name, ready, problems + scene_problems, preset.objects, planner, remote, tasks_path, seed
-                )
+                source = _source(preset.objects, seed)
+                res = _run_one(name, ready, problems + scene_problems, source, planner, remote, tasks_path, seed)
                 report.write_run(res, Path(out) / name)
                 runs.append(res)
                 s = res.summary
@@ -318,10 +323,11 @@ def check_cmd(tasks_path, reference, config_path, strict, as_json) -> None:
     ref = reference or str(reference_path(tasks_path))
     try:
         with Remote(bus_cfg) as remote:
+            planner = FilePlanner(ref, "reference plans")
             ready, scene_problems = prepare(tasks, remote)
             _report_problems(scene_problems, tasks_path, strict)
-            planner = FilePlanner(ref, "reference plans")
-            res = _run_one("reference", ready, problems + scene_problems, "truth", planner, remote, tasks_path, 0)
+            source = _source("truth", 0)
+            res = _run_one("reference", ready, problems + scene_problems, source, planner, remote, tasks_path, 0)
     except TapaError as exc:
         _fail(exc)
     failed = [v for v in res.tasks if not v.success]

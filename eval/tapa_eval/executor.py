@@ -443,7 +443,9 @@ def _pour(w: World, objs: list[Resolution], to_person: bool, text: str, chosen: 
         dest = w.pick(objs[1], lambda t: t is not source and _can_take_liquid(t))
         chosen.extend([source, dest])
     elif len(objs) == 1:
-        named = w.pick(objs[0], w.held)
+        # One target: a destination if it names something not in hand ("Pour water into the pot"),
+        # else the source, poured into what the agent stands at.
+        named = w.pick(objs[0], lambda t: not w.held(t) and _can_take_liquid(t), w.held)
         if w.held(named):
             source = named
             dest = w.things.get(w.at or "")
@@ -451,7 +453,7 @@ def _pour(w: World, objs: list[Resolution], to_person: bool, text: str, chosen: 
             if dest is None:
                 raise Violation(f"Pour names nowhere to pour the {source.type} into")
         else:
-            dest = w.pick(objs[0], _can_take_liquid)
+            dest = named
             chosen.append(dest)
             if not w.hands:
                 raise Violation(f"Pour needs the source held: nothing is held to pour into the {dest.type}")

@@ -1,0 +1,156 @@
+"""``tapa-eval`` as a real process against a real simulator: runs, reports, reproducibility, bad input."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+
+import pytest
+from tapa_eval.tasks import load_tasks, read_references, reference_path
+from tapa_shared.plans import format_plan
+from tapatest import ROOT, VENV_BIN, bus_env
+
+TAPA_EVAL = str(VENV_BIN / "tapa-eval")
+VALIDATION = ROOT / "eval" / "tasks" / "validation.jsonl"
+
+TV_PLAN = "Step 1. Move closer to the television set\nStep 2. Grasp the TV remote control\nDone"
+
+
+def cli(endpoint: str, *args: str, stdin: str | None = None, timeout: float = 120) -> subprocess.CompletedProcess:
+    return subprocess.run(
+        [TAPA_EVAL, *args], env=bus_env(endpoint), input=stdin, capture_output=True, text=True, timeout=timeout
+    )
+
+
+@pytest.fixture(scope="module")
+def mixed_plans(tmp_path_factory):
+    """A plan file: reference plans, except every third task gets the TV plan and every fifth a broken one."""
+    tasks, _ = load_tasks(VALIDATION)
+    refs, _ = read_references(reference_path(VALIDATION).read_text())
+    path = tmp_path_factory.mktemp("plans") / "mixed.jsonl"
+    with path.open("w") as f:
+        for i, t in enumerate(tasks):
+            plan = format_plan(refs[t.id])
+            if i % 3 == 0:
+                plan = TV_PLAN
+            elif i % 5 == 0:
+                plan = "Sure! First I would go to the kitchen.\nStep 1. Grasp the sofa (Target: sofa)"
+            f.write(json.dumps({"id": t.id, "plan": plan}) + "\n")
+    return path
+
+
+def test_check_accepts_the_validation_set(sim, router_endpoint):
+    out = cli(router_endpoint, "check", "--tasks", str(VALIDATION), "--strict")
+    assert out.returncode == 0, out.stderr
+    assert "66 reference plans succeed" in out.stdout or "reference plans succeed" in out.stdout
+
+
+def test_run_json_has_the_stable_fields(sim, router_endpoint, mixed_plans):
+    out = cli(router_endpoint, "run", "--tasks", str(VALIDATION), "--planner", f"file:{mixed_plans}", "--json")
+    assert out.returncode == 0, out.stderr
+    res = json.loads(out.stdout)
+    summary = res["summary"]
+    assert summary["n_tasks"] == len(res["tasks"]) >= 60
+    for key in ("success_rate", "hallucination_rate", "counterfactual_rate"):
+        assert 0.0 <= summary[key] <= 1.0
+    assert set(summary["per_room"]) == {"Kitchen", "LivingRoom", "Bedroom", "Bathroom"}
+    for room in summary["per_room"].values():
+        assert {"success_rate", "hallucination_rate", "counterfactual_rate", "n_tasks"} <= set(room)
+    assert 0.3 < summary["success_rate"] < 0.8  # the mixed file really mixes
+    assert summary["hallucination_rate"] > 0 and summary["counterfactual_rate"] > 0
+    fields = {"id", "steps", "hallucinated", "counterfactual", "executable", "goals_met", "goals_total", "success"}
+    assert fields <= set(res["tasks"][0])
+
+
+def test_seeded_report_reproduces_byte_for_byte(sim, router_endpoint, mixed_plans, tmp_path):
+    outs = []
+    for name in ("a", "b"):
+        out_dir = tmp_path / name
+        args = ["--tasks", str(VALIDATION), "--planner", f"file:{mixed_plans}", "--seed", "7", "--out", str(out_dir)]
+        done = cli(router_endpoint, *args)  # no subcommand: `tapa-eval --tasks ...` is `run`
+        assert done.returncode == 0, done.stderr
+        outs.append(out_dir)
+    a, b = outs
+    for name in ("report.md", "report.png"):
+        assert (a / name).read_bytes() == (b / name).read_bytes(), name
+    ra, rb = (json.loads((d / "results.json").read_text()) for d in outs)
+    ra.pop("timings"), rb.pop("timings")
+    assert ra == rb
+    report = (a / "report.md").read_text()
+    assert "| planner | Kitchen | Living | Bedroom | Bathroom | Avg |" in report
+    assert (a / "report.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert "| plan |" in (a / "latency.md").read_text()
+    again = tmp_path / "again"
+    assert cli(router_endpoint, "report", str(a / "results.json"), "--out", str(again)).returncode == 0
+    assert (again / "report.md").read_bytes() == (a / "report.md").read_bytes()
+
+
+def test_compare_writes_one_table(sim, router_endpoint, mixed_plans, tmp_path):
+    # The presets need the planner service; "reference" needs only the simulator.
+    out = cli(router_endpoint, "compare", "--tasks", str(VALIDATION), "--configs", "reference", "--out", str(tmp_path))
+    assert out.returncode == 0, out.stderr
+    table = (tmp_path / "comparison.md").read_text()
+    assert "| reference | 100.00 | 100.00 | 100.00 | 100.00 | 100.00 |" in table
+    assert (tmp_path / "reference" / "results.json").is_file() and (tmp_path / "comparison.png").is_file()
+
+
+BAD_LINES = [
+    '{"id": "ok", "scene": "FloorPlan21", "instruction": "Make coffee.", "goal": [["on", "CoffeeMachine"]]}',
+    '{"id": "broken", "scene": "FloorPlan21", "goal": [["on"',
+    '{"id": "lit", "scene": "FloorPlan21", "instruction": "x", "goal": [["lit", "CoffeeMachine"]]}',
+    '{"id": "far", "scene": "FloorPlan999", "instruction": "x", "goal": [["on", "CoffeeMachine"]]}',
+    '{"id": "no-tv", "scene": "FloorPlan21", "instruction": "x", "goal": [["on", "Television"]]}',
+]
+
+
+@pytest.fixture
+def bad_tasks(tmp_path):
+    path = tmp_path / "bad.jsonl"
+    path.write_text("\n".join(BAD_LINES) + "\n")
+    plan = "Step 1. Press the coffee machine button to turn it on (Target: coffee machine)"
+    reference_path(path).write_text(json.dumps({"id": "ok", "plan": plan}) + "\n")
+    return path
+
+
+def test_bad_lines_are_reported_with_line_numbers_and_skipped(sim, router_endpoint, bad_tasks):
+    out = cli(router_endpoint, "--tasks", str(bad_tasks), "--planner", "reference", "--json")
+    assert out.returncode == 0, out.stderr
+    assert "Traceback" not in out.stderr
+    for line, words in ((2, "invalid JSON"), (3, "unknown predicate 'lit'"), (4, "unknown scene"), (5, "Television")):
+        assert f"bad.jsonl:{line}:" in out.stderr and words in out.stderr
+    res = json.loads(out.stdout)
+    assert [t["id"] for t in res["tasks"]] == ["ok"] and res["tasks"][0]["success"]
+    assert [s["line"] for s in res["skipped"]] == [2, 3, 4, 5]
+
+
+def test_strict_refuses_a_bad_file(sim, router_endpoint, bad_tasks):
+    out = cli(router_endpoint, "run", "--tasks", str(bad_tasks), "--planner", "reference", "--strict")
+    assert out.returncode == 2 and "refused" in out.stderr and "Traceback" not in out.stderr
+
+
+@pytest.mark.parametrize(
+    ("args", "code", "words"),
+    [
+        (["--objects", "explore:sideways"], 2, "unknown strategy"),
+        (["--objects", "explore:blockwise:grid=-1"], 2, "grid"),
+        (["--planner", "telepathy"], 2, "--planner"),
+        (["--planner", "file:/nonexistent.jsonl"], 1, "does not exist"),
+        (["--planner", "openai"], 2, "--openai-url"),
+    ],
+)
+def test_bad_options_are_sentences_not_tracebacks(sim, router_endpoint, args, code, words):
+    out = cli(router_endpoint, "run", "--tasks", str(VALIDATION), *args)
+    assert out.returncode == code and words in out.stderr and "Traceback" not in out.stderr, out.stderr
+
+
+def test_judge_one_plan(sim, router_endpoint):
+    plan = "Step 1. Grasp the TV remote control\nStep 2. Turn on the TV using the remote control (Press)\nDone"
+    goal = '[["on", "Television"]]'
+    out = cli(router_endpoint, "judge", "--scene", "FloorPlan221", "--plan", "-", "--goal", goal, "--json", stdin=plan)
+    assert out.returncode == 0, out.stderr
+    verdict = json.loads(out.stdout)
+    assert verdict["success"] and verdict["goals_met"] == 1
+    bad = cli(router_endpoint, "judge", "--scene", "FloorPlan221", "--plan", "-", "--goal", "[[", stdin=plan)
+    assert bad.returncode == 2 and "--goal" in bad.stderr
+    unknown = cli(router_endpoint, "judge", "--scene", "FloorPlan9999", "--plan", "-", stdin=plan)
+    assert unknown.returncode == 1 and "unknown_scene" in unknown.stderr

@@ -1,0 +1,236 @@
+"""The symbolic executor, action by action: preconditions (counterfactual reasons) and effects."""
+
+from __future__ import annotations
+
+import pytest
+from minis import kitchen, obj
+from tapa_eval.aliases import resolve
+from tapa_eval.executor import World
+
+
+def act(world: World, action: str, *names: str, text: str = ""):
+    return world.step(action, text or f"{action} {' '.join(names)}", [resolve(n) for n in names])
+
+
+@pytest.fixture
+def world() -> World:
+    return World(kitchen())
+
+
+def thing(world: World, object_type: str, n: int = 0):
+    return world.things[f"{object_type}|{n}"]
+
+
+def test_move_sets_where_the_agent_stands(world):
+    assert act(world, "Move", "fridge").status == "ok"
+    assert world.holds("at", [("Fridge",)])
+    assert act(world, "Move", "person").status == "ok"
+    assert world.at == "person"
+    assert act(world, "Move").status == "ok"  # no target: nowhere new, not an error
+
+
+def test_grasp_needs_a_pickupable_object_and_a_free_hand(world):
+    cf = act(world, "Grasp", "fridge")
+    assert cf.status == "counterfactual" and "cannot be picked up" in cf.reason
+    assert act(world, "Grasp", "apple").status == "ok"
+    assert act(world, "Grasp", "bread").status == "ok"
+    full = act(world, "Grasp", "mug")
+    assert full.status == "counterfactual" and "both hands are full" in full.reason
+    assert world.holds("holding", [("Apple",)]) and world.holds("holding", [("Bread",)])
+    assert not world.holds("holding", [("Mug",)])
+    assert thing(world, "Apple").parents == []  # lifted off the counter
+
+
+def test_grasp_of_an_object_in_a_closed_fridge_is_allowed(world):
+    # Planners are told which objects exist, never where: the judge does not ask them to search.
+    assert act(world, "Grasp", "egg").status == "ok"
+
+
+def test_release_puts_the_object_where_the_agent_stands(world):
+    cf = act(world, "Release", "apple")
+    assert cf.status == "counterfactual" and "not held" in cf.reason
+    assert act(world, "Release").status == "counterfactual"  # nothing held at all
+    act(world, "Grasp", "apple")
+    act(world, "Move", "plate")
+    assert act(world, "Release", "apple").status == "ok"
+    assert world.holds("placed", [("Apple",), ("Plate",)])
+    assert world.hands == []
+    act(world, "Grasp", "bread")
+    act(world, "Move", "light switch")  # not a receptacle: the bread falls to the floor
+    assert act(world, "Release").status == "ok"
+    assert world.holds("placed", [("Bread",), ("Floor",)])
+
+
+def test_release_at_the_person_delivers(world):
+    act(world, "Grasp", "apple")
+    act(world, "Move", "person")
+    assert act(world, "Release", "apple").status == "ok"
+    assert world.holds("delivered", [("Apple",)])
+
+
+def test_holding_at_the_person_counts_as_delivered(world):
+    act(world, "Grasp", "apple")
+    act(world, "Move", "person")
+    assert world.holds("delivered", [("Apple",)])
+
+
+def test_lift_needs_the_object_held(world):
+    cf = act(world, "Lift", "pot")
+    assert cf.status == "counterfactual" and "Pot is not held" in cf.reason
+    act(world, "Grasp", "pot")
+    assert act(world, "Lift", "pot").status == "ok"
+
+
+def test_place_needs_the_object_held_and_a_receptacle(world):
+    cf = act(world, "Place", "apple", "plate")
+    assert cf.status == "counterfactual" and "Apple is not held" in cf.reason
+    act(world, "Grasp", "apple")
+    not_receptacle = act(world, "Place", "apple", "light switch")
+    assert not_receptacle.status == "counterfactual" and "not a receptacle" in not_receptacle.reason
+    assert act(world, "Place", "apple", "plate").status == "ok"
+    assert world.holds("placed", [("Apple",), ("Plate",)]) and world.hands == []
+
+
+def test_place_into_a_closed_receptacle_is_counterfactual(world):
+    act(world, "Grasp", "apple")
+    closed = act(world, "Place", "apple", "fridge")
+    assert closed.status == "counterfactual" and "Fridge is closed" in closed.reason
+    act(world, "Pull", "fridge")
+    assert act(world, "Place", "apple", "fridge").status == "ok"
+    assert world.holds("placed", [("Apple",), ("Fridge",)])
+
+
+def test_place_onto_a_held_object_is_counterfactual(world):
+    act(world, "Grasp", "apple")
+    act(world, "Grasp", "plate")
+    cf = act(world, "Place", "apple", "plate")
+    assert cf.status == "counterfactual" and "in hand" in cf.reason
+
+
+def test_place_with_one_target_uses_the_held_object_or_where_the_agent_stands(world):
+    act(world, "Grasp", "apple")
+    assert act(world, "Place", "plate").status == "ok"  # the held apple goes onto the named plate
+    assert world.holds("placed", [("Apple",), ("Plate",)])
+    act(world, "Grasp", "bread")
+    nowhere = act(world, "Place", "bread")
+    assert nowhere.status == "counterfactual" and "no receptacle" in nowhere.reason
+    act(world, "Move", "counter")
+    assert act(world, "Place", "bread").status == "ok"
+    assert world.holds("placed", [("Bread",), ("CounterTop",)])
+
+
+def test_place_to_the_person_delivers(world):
+    act(world, "Grasp", "apple")
+    assert act(world, "Place", "apple", "person").status == "ok"
+    assert world.holds("delivered", [("Apple",)])
+
+
+def test_rotate_switches_rotary_controls_only(world):
+    assert act(world, "Rotate", "stove knob", text="Rotate the stove knob to turn on the burner").status == "ok"
+    assert world.holds("on", [("StoveKnob",)])
+    assert not world.holds("off", [("StoveKnob",)])  # the other knob is off, but not every knob
+    assert act(world, "Rotate", "plate").status == "ok"  # turning a plate round changes nothing
+    assert not thing(world, "Plate").on
+
+
+def test_rotating_the_faucet_fills_what_stands_in_the_sink(world):
+    act(world, "Grasp", "kettle")
+    act(world, "Place", "kettle", "sink")
+    act(world, "Rotate", "faucet", text="Rotate the faucet to turn on the water")
+    assert world.holds("filled", [("Kettle",)]) and world.holds("on", [("Faucet",)])
+
+
+def test_push_and_pull_work_on_objects_not_held(world):
+    assert act(world, "Pull", "fridge", text="Pull the fridge door open").status == "ok"
+    assert world.holds("open", [("Fridge",)])
+    assert act(world, "Push", "fridge", text="Push the fridge door closed").status == "ok"
+    assert world.holds("closed", [("Fridge",)])
+    act(world, "Grasp", "apple")
+    held = act(world, "Push", "apple")
+    assert held.status == "counterfactual" and "not held" in held.reason
+    assert act(world, "Push", "light switch", text="Push the switch to turn off the light").status == "ok"
+    assert world.holds("off", [("LightSwitch",)])
+
+
+def test_the_words_of_a_step_can_reverse_push_and_pull(world):
+    act(world, "Push", "cabinet", text="Push the cabinet door open")
+    assert world.holds("open", [("Cabinet",)])
+    act(world, "Pull", "cabinet", text="Pull the cabinet door closed")
+    assert world.holds("closed", [("Cabinet",)])
+
+
+def test_align_changes_nothing(world):
+    assert act(world, "Align", "plate", "counter").status == "ok"
+
+
+def test_press_switches_toggleables_as_the_words_say(world):
+    cf = act(world, "Press", "plate")
+    assert cf.status == "counterfactual" and "cannot be switched" in cf.reason
+    act(world, "Press", "light switch", text="Press the light switch to turn on the light")
+    assert world.holds("on", [("LightSwitch",)])
+    act(world, "Press", "light switch", text="Press the light switch to turn on the light")
+    assert world.holds("on", [("LightSwitch",)])  # "on" twice stays on
+    act(world, "Press", "light switch", text="Press the light switch")
+    assert world.holds("off", [("LightSwitch",)])  # no word: it flips
+
+
+def test_press_picks_the_instance_the_step_would_change():
+    world = World([obj("DeskLamp", "T", n=0), obj("DeskLamp", "T", n=1)], [("on", (("DeskLamp",),))])
+    act(world, "Press", "desk lamp", text="Press the lamp switch to turn it off")
+    assert not world.holds("off", [("DeskLamp",)])
+    act(world, "Press", "desk lamp", text="Press the other lamp switch to turn it off")
+    assert world.holds("off", [("DeskLamp",)])
+
+
+def test_a_running_coffee_machine_fills_the_mug_in_it(world):
+    act(world, "Grasp", "mug")
+    act(world, "Place", "mug", "coffee machine")
+    act(world, "Press", "coffee machine", text="Press the button to turn on the coffee machine")
+    assert world.holds("filled", [("Mug",)]) and world.holds("placed", [("Mug",), ("CoffeeMachine",)])
+
+
+def test_cutting_needs_a_held_knife(world):
+    act(world, "Push", "knife", "bread", text="Push the knife down to slice the bread")
+    assert not world.holds("sliced", [("Bread",)])  # the knife is still on the counter
+    act(world, "Grasp", "knife")
+    assert act(world, "Push", "knife", "bread", text="Push the knife down to slice the bread").status == "ok"
+    assert world.holds("sliced", [("Bread",)])
+    act(world, "Move", "knife", "apple", text="Move the knife to the apple and slice it")
+    assert world.holds("sliced", [("Apple",)])
+
+
+def test_pour_needs_the_source_held_and_a_destination_for_liquid(world):
+    cf = act(world, "Pour", "wine", "mug")
+    assert cf.status == "counterfactual" and "WineBottle is not held" in cf.reason
+    act(world, "Grasp", "wine")
+    act(world, "Grasp", "mug")
+    no_liquid = act(world, "Pour", "wine", "light switch")
+    assert no_liquid.status == "counterfactual" and "cannot take liquid" in no_liquid.reason
+    ok = act(world, "Pour", "wine", "mug")
+    assert ok.status == "ok" and ok.resolved == ["WineBottle", "Mug"]
+    assert world.holds("filled", [("Mug",)])
+
+
+def test_pour_with_one_target_uses_the_held_source(world):
+    act(world, "Grasp", "kettle")
+    assert act(world, "Pour", "pot").status == "ok"
+    assert world.holds("filled", [("Pot",)])
+    assert act(world, "Pour").status == "counterfactual"
+
+
+def test_missing_objects_are_hallucinated_and_change_nothing(world):
+    out = act(world, "Grasp", "television")
+    assert out.status == "hallucinated" and out.resolved == [None] and world.hands == []
+
+
+def test_unknown_action_is_counterfactual(world):
+    out = world.step("Teleport", "Teleport to the fridge", [resolve("fridge")])
+    assert out.status == "counterfactual" and "not an atomic action" in out.reason
+
+
+def test_initial_state_and_negative_goals():
+    init = [("on", (("StoveKnob",),)), ("open", (("Fridge",),)), ("placed", (("Apple",), ("Fridge",)))]
+    world = World(kitchen(), init)
+    assert world.holds("on", [("StoveKnob",)]) and not world.holds("off", [("StoveKnob",)])
+    assert world.holds("open", [("Fridge",)]) and world.holds("placed", [("Apple",), ("Fridge",)])
+    assert not world.holds("on", [("Television",)]) and not world.holds("off", [("Television",)])  # absent

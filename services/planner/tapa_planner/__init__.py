@@ -1,0 +1,1 @@
+"""TaPA planner: grounded task plans from llama.cpp on the CPU."""

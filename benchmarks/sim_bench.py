@@ -147,6 +147,9 @@ def main() -> int:
                 if time.monotonic() > deadline:
                     raise
                 time.sleep(0.2)
+        # Fixed cost of one request through the bus: a frame so small that rendering is nothing.
+        tiny = [FrameRequest(pose=p, width=8, height=8) for p in tour]
+        tiny_ms = round(1000 * statistics.median(timed(lambda r: bus.request(session, key, r, FrameReply), tiny)), 2)
         for width, height in SIZES:
             for label, include in CHANNELS.items():
                 reqs = [FrameRequest(pose=p, width=width, height=height, include=include) for p in tour]
@@ -188,6 +191,7 @@ def main() -> int:
         "machine": platform.processor() or platform.machine(),
         "loads": loads,
         "zenoh_shared_memory": shm,
+        "bus_request_8x8_ms": tiny_ms,
         "frames_per_s": rows,
         "note": "medians of per-frame latency; the machine is shared, so numbers are noisy",
     }
@@ -199,6 +203,7 @@ def main() -> int:
           f" scene first use {loads['scene_first_use_median_s']} s")  # fmt: skip
     print(f"zenoh get of {shm['payload_bytes']} bytes via router: shared memory on {shm['shm_on_ms']} ms, "
           f"off {shm['shm_off_ms']} ms")  # fmt: skip
+    print(f"bus round trip of an 8x8 frame (fixed cost per request): {tiny_ms} ms")
     head = f"{'size':<9} {'channels':<9} {'fps in-proc':>11} {'fps bus':>8} {'bus/in':>7} {'overhead':>9}"
     print(head)
     print("-" * len(head))

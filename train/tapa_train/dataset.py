@@ -1,7 +1,7 @@
 """The dataset format: Alpaca-style JSON Lines with the scene, the source and the structured steps.
 
 One line per sample: ``{"key", "instruction", "input", "output", "scene", "room", "source",
-"family", "objects", "steps"}``. ``input`` is the object list exactly as the planner's prompt
+"family", "objects", "steps", "goal", "init"}``. ``input`` is the object list exactly as the planner's prompt
 shows it and ``output`` is the plan text of ``tapa_shared.plans``; ``objects`` and ``steps``
 keep the structured form (AI2-THOR types) for the judge. ``key`` identifies a sample across
 runs, which is what makes generation resumable and de-duplicable.
@@ -16,7 +16,6 @@ from collections.abc import Iterable, Iterator
 from pathlib import Path
 
 import msgspec
-
 from tapa_shared.schemas import PlanStep
 
 
@@ -31,6 +30,9 @@ class Sample(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
     objects: list[str]
     steps: list[PlanStep]
     family: str = ""
+    # TaPA-Bench goal and initial-state conditions (eval task format); empty for teacher samples
+    goal: list = []
+    init: list = []
 
 
 class DatasetError(ValueError):

@@ -1,11 +1,14 @@
 """Instruction families of the expert generator: what people ask for in each room type and how a
 robot with the paper's atomic actions does it with the objects that are actually there.
 
-A family names *roles* (``mug``: Mug or Cup) that must be bound to objects in the list,
-optional roles that add steps when present, phrasings (requests, commands, questions and
-indirect wishes, as the paper asks) and a builder that writes the steps for one binding.
-Step sentences and phrasings use ``{role}`` placeholders filled with natural names, so a plan
-only ever names objects of the list it was made for.
+A family names *roles* (``mug``: Mug or Cup) bound to listed objects, optional roles that add
+steps when present, phrasings (requests, commands, questions and indirect wishes, as the paper
+asks) and a builder that writes the steps *and* the goal conditions they reach, in TaPA-Bench's
+task format (``["placed", "Mug", "CoffeeMachine"]``). Step sentences use ``{role}``
+placeholders filled with natural names, so a plan only names objects of its list. The steps
+follow the judge's action semantics (eval/tapa_eval/executor.py): Place frees the hand, a
+Release at the person delivers, a held knife plus Press on a sliceable food cuts it, a running
+faucet fills what stands in a basin, and switching follows the words "on"/"off".
 """
 
 from __future__ import annotations
@@ -14,25 +17,68 @@ import dataclasses
 import random
 from collections.abc import Callable
 
-from tapa_shared.plans import natural_name
+from tapa_shared.plans import PERSON, natural_name
 
 ALL_ROOMS = ("Kitchen", "LivingRoom", "Bedroom", "Bathroom")
+
+# Object classes by AI2-THOR's flags in the training plans (tests check them against the metadata).
+SMALL = (
+    "AlarmClock", "Apple", "BaseballBat", "BasketBall", "Book", "Boots", "Bottle", "Bowl", "Box", "Bread",
+    "ButterKnife", "CD", "Candle", "CellPhone", "Cloth", "CreditCard", "Cup", "DishSponge", "Dumbbell", "Egg",
+    "Fork", "HandTowel", "Kettle", "KeyChain", "Knife", "Ladle", "Laptop", "Lettuce", "Mug", "Newspaper", "Pan",
+    "PaperTowelRoll", "Pen", "Pencil", "PepperShaker", "Pillow", "Plate", "Plunger", "Pot", "Potato",
+    "RemoteControl", "SaltShaker", "ScrubBrush", "SoapBar", "SoapBottle", "Spatula", "Spoon", "SprayBottle",
+    "Statue", "TableTopDecor", "TeddyBear", "TennisRacket", "TissueBox", "ToiletPaper", "Tomato", "Towel", "Vase",
+    "Watch", "WateringCan", "WineBottle",
+)  # fmt: skip
+SURFACES = (
+    "ArmChair", "Bed", "Chair", "CoffeeTable", "CounterTop", "Desk", "DiningTable", "DogBed", "Dresser", "Ottoman",
+    "Shelf", "SideTable", "Sofa", "Stool", "TVStand",
+)  # fmt: skip
+# Types the judge's alias table may take for one another: a goal accepts either.
+EQUIVALENT = {"Sink": ("SinkBasin", "Sink"), "SinkBasin": ("SinkBasin", "Sink"),
+              "Bathtub": ("BathtubBasin", "Bathtub"), "BathtubBasin": ("BathtubBasin", "Bathtub")}  # fmt: skip
+BASINS = ("SinkBasin", "Sink", "BathtubBasin", "GarbageCan")
+FOOD = ("Apple", "Bread", "Egg", "Lettuce", "Potato", "Tomato")
+SLICEABLE = ("Apple", "Bread", "Lettuce", "Potato", "Tomato")
+KNIVES = ("Knife", "ButterKnife")
+DRINKWARE = ("Mug", "Cup")
+VALUABLES = ("CreditCard", "KeyChain", "Watch", "CellPhone", "CD", "Pen", "Pencil")
+# Closable receptacle -> what sensibly goes in it.
+CLOSABLE_FOR: dict[str, tuple[str, ...]] = {
+    "Fridge": (*FOOD, "Bottle", "WineBottle", "Mug", "Cup", "Bowl", "Plate", "Pot"),
+    "Microwave": (*FOOD, "Mug", "Cup", "Bowl", "Plate"),
+    "Drawer": (*VALUABLES, "Fork", "Spoon", "Knife", "ButterKnife", "Spatula", "Ladle", "Book", "Cloth", "DishSponge"),
+    "Cabinet": (*VALUABLES, "Bowl", "Plate", "Mug", "Cup", "Pan", "Pot", "Book", "SoapBar", "SoapBottle",
+                "SprayBottle", "ToiletPaper", "Cloth", "HandTowel", "Towel", "SaltShaker", "PepperShaker"),
+    "Safe": ("CreditCard", "KeyChain", "Watch", "CellPhone", "CD"),
+    "Box": VALUABLES,
+    "LaundryHamper": ("Cloth", "Towel", "HandTowel"),
+}  # fmt: skip
+PRESS_SWITCHES = ("LightSwitch", "FloorLamp", "DeskLamp", "Television", "Desktop", "Candle", "CoffeeMachine", "Toaster")
+ROTARY = ("Faucet", "ShowerHead", "StoveKnob")
+OPENABLE = (
+    "Blinds", "Cabinet", "Drawer", "Fridge", "Safe", "Microwave", "Laptop", "Box", "Toilet", "ShowerCurtain",
+    "ShowerDoor", "LaundryHamper",
+)  # fmt: skip
 
 
 @dataclasses.dataclass
 class Step:
     action: str
-    targets: list[str]  # AI2-THOR types
+    targets: list[str]  # AI2-THOR types, or "person"
     text: str
 
 
 class PlanBuilder:
-    """Steps for one role binding; ``{role}`` in a sentence becomes ``the <natural name>``."""
+    """Steps and goal for one role binding; ``{role}`` in a sentence becomes ``the <natural name>``."""
 
     def __init__(self, binding: dict[str, str], rng: random.Random):
-        self.b = binding
+        self.b = dict(binding, person=PERSON)
         self.rng = rng
         self.steps: list[Step] = []
+        self.goals: list[list] = []
+        self.inits: list[list] = []
 
     def has(self, role: str) -> bool:
         return role in self.b
@@ -41,29 +87,50 @@ class PlanBuilder:
         names = {r: "the " + natural_name(t) for r, t in self.b.items()}
         self.steps.append(Step(action, [self.b[r] for r in roles], f"{action} {text.format(**names)}"))
 
+    def goal(self, predicate: str, *roles: str) -> None:
+        args = [self.b[r] for r in roles]
+        self.goals.append([predicate, *(list(EQUIVALENT[a]) if a in EQUIVALENT else a for a in args)])
+
+    def init(self, predicate: str, *roles: str) -> None:
+        self.inits.append([predicate, *(self.b[r] for r in roles)])
+
     # --- macros shared by the families -------------------------------------------------
     def fetch(self, role: str) -> None:
-        """Walk to an object and take it."""
-        self.add("Move", "to {%s}" % role, role)
-        self.add("Grasp", "{%s}" % role, role)
+        self.add("Move", f"to {{{role}}}", role)
+        self.add("Grasp", f"{{{role}}}", role)
 
-    def put(self, role: str, dest: str, prep: str = "on", move: bool = True) -> None:
-        """Carry the held object to ``dest`` and leave it there."""
+    def put(self, role: str, dest: str, move: bool = True) -> None:
+        """Carry the held ``role`` to ``dest`` and place it there (opening and closing a closable one)."""
         if move:
-            self.add("Move", "to {%s}" % dest, dest)
-        self.add("Place", "{%s} %s {%s}" % (role, prep, dest), role, dest)
-        self.add("Release", "{%s}" % role, role)
+            self.add("Move", f"to {{{dest}}}", dest)
+        closable = self.b[dest] in CLOSABLE_FOR or self.b[dest] in ("Fridge", "Microwave")
+        if closable:
+            self.add("Pull", f"{{{dest}}} open", dest)
+        prep = "in" if closable or self.b[dest] in (*BASINS, "Toaster", "CoffeeMachine", "Pot", "Pan", "Bowl") else "on"
+        self.add("Place", f"{{{role}}} {prep} {{{dest}}}", role, dest)
+        if closable:
+            self.add("Push", f"{{{dest}}} closed", dest)
 
-    def carry(self, role: str, dest: str, prep: str = "on") -> None:
+    def carry(self, role: str, dest: str) -> None:
         self.fetch(role)
-        self.put(role, dest, prep)
+        self.put(role, dest)
 
-    def press(self, role: str, what: str = "power button of") -> None:
-        self.add("Move", "to {%s}" % role, role)
-        self.add("Press", "the %s {%s}" % (what, role), role)
+    def deliver(self, role: str) -> None:
+        self.add("Move", "to {person}", "person")
+        self.add("Release", f"{{{role}}} into the person's hand", role)
 
-    def water(self, faucet: str, on: bool) -> None:
-        self.add("Rotate", "the handle of {%s} to turn the water %s" % (faucet, "on" if on else "off"), faucet)
+    def switch(self, role: str, on: bool) -> None:
+        state = "on" if on else "off"
+        if self.b[role] == "LightSwitch":
+            self.add("Press", f"{{{role}}} to turn the light {state}", role)
+        elif self.b[role] in ROTARY:
+            self.add("Rotate", f"the handle of {{{role}}} to turn it {state}", role)
+        else:
+            self.add("Press", f"the power button of {{{role}}} to turn it {state}", role)
+
+    def slice(self, food: str, knife: str) -> None:
+        self.add("Move", f"to {{{food}}}", food)
+        self.add("Press", f"{{{knife}}} down to slice {{{food}}}", knife, food)
 
 
 Builder = Callable[[PlanBuilder], None]
@@ -77,176 +144,398 @@ class Family:
     build: Builder
     phrasings: tuple[str, ...]
     optional: dict[str, tuple[str, ...]] = dataclasses.field(default_factory=dict)
-    # relative chance of being drawn for a list where it applies (trivial tasks are everywhere)
+    # relative chance of being drawn for a list where it applies
     weight: float = 1.0
+    # (role, role) pairs whose bound types must satisfy this (e.g. item fits the receptacle)
+    fits: Callable[[dict[str, str]], bool] | None = None
+    # simple families can be chained into compound instructions ("... and ...")
+    composable: bool = False
 
 
 FAMILIES: list[Family] = []
 
 
-def family(
-    name: str,
-    rooms: tuple[str, ...],
-    roles: dict,
-    phrasings: tuple[str, ...],
-    optional: dict | None = None,
-    weight: float = 1.0,
-):
+def family(name: str, rooms: tuple[str, ...], roles: dict, phrasings: tuple[str, ...], **kw):
     def register(build: Builder) -> Builder:
-        FAMILIES.append(Family(name, rooms, roles, build, phrasings, optional or {}, weight))
+        FAMILIES.append(Family(name, rooms, roles, build, phrasings, **kw))
         return build
 
     return register
 
 
-# --- kitchen -------------------------------------------------------------------------------
+# --- generic skills: every room ----------------------------------------------------------------
 
-DISH = ("Plate", "Bowl")
-DRINKWARE = ("Mug", "Cup")
-SURFACE = ("CounterTop", "DiningTable")
-SINK = ("SinkBasin", "Sink")
+
+@family(
+    "put_on",
+    ALL_ROOMS,
+    {"item": SMALL, "dest": SURFACES + BASINS},
+    (
+        "Put the {item} on the {dest}.",
+        "Could you move the {item} to the {dest}?",
+        "Please place the {item} on the {dest}.",
+        "Can you take the {item} and leave it on the {dest}?",
+        "I want the {item} on the {dest}.",
+        "Move the {item} onto the {dest}.",
+        "The {item} belongs on the {dest}, can you put it there?",
+    ),
+    weight=2.0,
+    composable=True,
+)
+def _put_on(p: PlanBuilder) -> None:
+    p.carry("item", "dest")
+    p.goal("placed", "item", "dest")
+
+
+@family(
+    "put_away",
+    ALL_ROOMS,
+    {"item": SMALL, "dest": tuple(CLOSABLE_FOR)},
+    (
+        "Put the {item} in the {dest}.",
+        "Could you put the {item} away in the {dest}?",
+        "Please store the {item} in the {dest}.",
+        "Can you keep the {item} in the {dest}?",
+        "Put the {item} away.",
+        "The {item} should go in the {dest}.",
+    ),
+    weight=2.0,
+    fits=lambda b: b["item"] in CLOSABLE_FOR[b["dest"]],
+    composable=True,
+)
+def _put_away(p: PlanBuilder) -> None:
+    p.carry("item", "dest")
+    p.goal("placed", "item", "dest")
+    p.goal("closed", "dest")
+
+
+@family(
+    "put_two",
+    ALL_ROOMS,
+    {"item": SMALL, "item2": SMALL, "dest": SURFACES + tuple(CLOSABLE_FOR)},
+    (
+        "Put the {item} and the {item2} on the {dest}.",
+        "Tidy up: put the {item} and the {item2} on the {dest}.",
+        "Could you put the {item} and the {item2} in the {dest}?",
+        "Please clear away the {item} and the {item2}.",
+        "Can you move both the {item} and the {item2} to the {dest}?",
+    ),
+    fits=lambda b: b["dest"] not in CLOSABLE_FOR or {b["item"], b["item2"]} <= set(CLOSABLE_FOR[b["dest"]]),
+)
+def _put_two(p: PlanBuilder) -> None:
+    if p.b["dest"] in CLOSABLE_FOR:
+        p.fetch("item")
+        p.add("Grasp", "{item2}", "item2")
+        p.add("Move", "to {dest}", "dest")
+        p.add("Pull", "{dest} open", "dest")
+        p.add("Place", "{item} in {dest}", "item", "dest")
+        p.add("Place", "{item2} in {dest}", "item2", "dest")
+        p.add("Push", "{dest} closed", "dest")
+        p.goal("closed", "dest")
+    else:
+        p.carry("item", "dest")
+        p.carry("item2", "dest")
+    p.goal("placed", "item", "dest")
+    p.goal("placed", "item2", "dest")
+
+
+@family(
+    "bring",
+    ALL_ROOMS,
+    {"item": SMALL},
+    (
+        "Bring me the {item}.",
+        "Hand me the {item}.",
+        "Could you get me the {item}?",
+        "I need the {item}.",
+        "Can you fetch the {item} for me?",
+        "Please pass me the {item}.",
+        "Where is the {item}? Bring it to me.",
+    ),
+    weight=1.5,
+    composable=True,
+)
+def _bring(p: PlanBuilder) -> None:
+    p.fetch("item")
+    p.deliver("item")
+    p.goal("delivered", "item")
+
+
+@family(
+    "switch_on",
+    ALL_ROOMS,
+    {"dev": PRESS_SWITCHES + ROTARY},
+    (
+        "Turn on the {dev}.",
+        "Switch on the {dev}.",
+        "Could you turn the {dev} on?",
+        "Please switch the {dev} on.",
+        "Can you start the {dev}?",
+        "I'd like the {dev} on.",
+    ),
+    weight=1.5,
+    composable=True,
+)
+def _switch_on(p: PlanBuilder) -> None:
+    p.add("Move", "to {dev}", "dev")
+    p.switch("dev", on=True)
+    p.goal("on", "dev")
+
+
+@family(
+    "switch_off",
+    ALL_ROOMS,
+    {"dev": PRESS_SWITCHES + ROTARY},
+    (
+        "Turn off the {dev}.",
+        "Switch off the {dev}.",
+        "Could you turn the {dev} off?",
+        "Please shut off the {dev}.",
+        "The {dev} is still on, can you turn it off?",
+    ),
+    weight=1.5,
+    composable=True,
+)
+def _switch_off(p: PlanBuilder) -> None:
+    p.init("on", "dev")
+    p.add("Move", "to {dev}", "dev")
+    p.switch("dev", on=False)
+    p.goal("off", "dev")
+
+
+@family(
+    "open",
+    ALL_ROOMS,
+    {"thing": OPENABLE},
+    ("Open the {thing}.", "Could you open the {thing}?", "Please open the {thing}.", "Can you open the {thing}?"),
+    composable=True,
+)
+def _open(p: PlanBuilder) -> None:
+    p.add("Move", "to {thing}", "thing")
+    p.add("Pull", "{thing} open", "thing")
+    p.goal("open", "thing")
+
+
+@family(
+    "close",
+    ALL_ROOMS,
+    {"thing": OPENABLE},
+    ("Close the {thing}.", "Could you close the {thing}?", "Please shut the {thing}.", "Shut the {thing}, please."),
+    composable=True,
+)
+def _close(p: PlanBuilder) -> None:
+    p.init("open", "thing")
+    p.add("Move", "to {thing}", "thing")
+    p.add("Push", "{thing} closed", "thing")
+    p.goal("closed", "thing")
+
+
+@family(
+    "slice",
+    ("Kitchen",),
+    {"food": SLICEABLE, "knife": KNIVES, "counter": ("CounterTop", "DiningTable")},
+    (
+        "Slice the {food}.",
+        "Could you cut the {food} for me?",
+        "I'd like the {food} cut into pieces.",
+        "Please chop the {food}.",
+        "Can you slice the {food} with the {knife}?",
+    ),
+    composable=True,
+)
+def _slice(p: PlanBuilder) -> None:
+    p.fetch("knife")
+    p.slice("food", "knife")
+    p.put("knife", "counter")
+    p.goal("sliced", "food")
+
+
+# --- kitchen -------------------------------------------------------------------------------
 
 
 @family(
     "make_coffee",
     ("Kitchen",),
-    {"mug": DRINKWARE, "machine": ("CoffeeMachine",), "table": SURFACE},
+    {"mug": DRINKWARE, "machine": ("CoffeeMachine",)},
     (
         "Make me a cup of coffee.",
-        "Could you brew some coffee for me?",
-        "I need a coffee to wake up. Can you help?",
-        "Can you make coffee in the {mug} with the {machine}?",
-        "Please prepare a hot coffee and leave it on the {table}.",
+        "Could you brew some coffee?",
+        "I need a coffee to wake up.",
+        "Can you make coffee in the {mug}?",
+        "Please prepare a hot coffee.",
         "I'd love some coffee, would you make it?",
-        "How about making me a coffee?",
     ),
 )
 def _make_coffee(p: PlanBuilder) -> None:
-    p.fetch("mug")
-    p.put("mug", "machine", "under the spout of")
-    p.add("Press", "the brew button of {machine}", "machine")
-    p.add("Grasp", "{mug} filled with coffee", "mug")
-    p.put("mug", "table")
+    p.carry("mug", "machine")
+    p.add("Press", "the button of {machine} to turn it on", "machine")
+    p.goal("placed", "mug", "machine")
+    p.goal("on", "machine")
+
+
+@family(
+    "bring_coffee",
+    ("Kitchen",),
+    {"mug": DRINKWARE, "machine": ("CoffeeMachine",)},
+    (
+        "Make me a coffee and bring it to me.",
+        "Could you bring me a fresh cup of coffee?",
+        "I'm tired, can you get me a coffee?",
+        "Please brew a coffee in the {mug} and hand it to me.",
+    ),
+)
+def _bring_coffee(p: PlanBuilder) -> None:
+    p.carry("mug", "machine")
+    p.add("Press", "the button of {machine} to turn it on", "machine")
+    p.add("Grasp", "{mug} of coffee", "mug")
+    p.deliver("mug")
+    p.goal("filled", "mug")
+    p.goal("delivered", "mug")
 
 
 @family(
     "make_toast",
     ("Kitchen",),
-    {"bread": ("Bread",), "knife": ("Knife", "ButterKnife"), "toaster": ("Toaster",), "counter": ("CounterTop",)},
+    {"bread": ("Bread",), "knife": KNIVES, "toaster": ("Toaster",), "counter": ("CounterTop",)},
     (
         "Make me some toast.",
         "Could you toast a slice of bread?",
         "I want toast for breakfast.",
         "Can you use the {toaster} to make toast?",
         "Please toast the {bread} for me.",
-        "Would you make toast and put it on a plate?",
     ),
-    {"plate": ("Plate",)},
 )
 def _make_toast(p: PlanBuilder) -> None:
     p.fetch("knife")
-    p.add("Move", "to {bread}", "bread")
-    p.add("Press", "{knife} down to cut a slice of {bread}", "knife", "bread")
-    p.put("knife", "counter", move=False)
-    p.add("Grasp", "the slice of {bread}", "bread")
-    p.put("bread", "toaster", "into")
-    p.add("Press", "the lever of {toaster}", "toaster")
-    p.add("Lift", "the toasted {bread} out of {toaster}", "bread", "toaster")
-    p.put("bread", "plate" if p.has("plate") else "counter")
+    p.slice("bread", "knife")
+    p.put("knife", "counter")
+    p.add("Grasp", "a slice of {bread}", "bread")
+    p.put("bread", "toaster")
+    p.add("Press", "the lever of {toaster} to turn it on", "toaster")
+    p.goal("sliced", "bread")
+    p.goal("placed", "bread", "toaster")
+    p.goal("on", "toaster")
+
+
+def _slice_two_onto(p: PlanBuilder, first: str, second: str, dest: str) -> None:
+    p.fetch("knife")
+    p.slice(first, "knife")
+    p.slice(second, "knife")
+    p.put("knife", "counter")
+    p.add("Grasp", f"{{{first}}}", first)
+    p.add("Grasp", f"{{{second}}}", second)
+    p.add("Move", f"to {{{dest}}}", dest)
+    p.add("Place", f"{{{first}}} on {{{dest}}}", first, dest)
+    p.add("Place", f"{{{second}}} on {{{dest}}}", second, dest)
+    for role in (first, second):
+        p.goal("sliced", role)
+        p.goal("placed", role, dest)
 
 
 @family(
     "make_sandwich",
     ("Kitchen",),
-    {"bread": ("Bread",), "filling": ("Lettuce", "Tomato"), "plate": ("Plate",)},
+    {"bread": ("Bread",), "filling": ("Lettuce", "Tomato"), "plate": ("Plate",), "knife": KNIVES,
+     "counter": ("CounterTop",)},
     (
         "Make me a sandwich.",
         "Could you prepare a {filling} sandwich?",
-        "I'm hungry, can you make a sandwich for me?",
+        "I'm hungry, can you make a sandwich?",
         "Please make a sandwich with {bread} and {filling}.",
-        "Can you put together a quick sandwich on the {plate}?",
         "What about a sandwich for lunch?",
     ),
-    {"filling2": ("Tomato", "Lettuce", "Egg")},
-)
+)  # fmt: skip
 def _make_sandwich(p: PlanBuilder) -> None:
-    p.carry("bread", "plate")
-    p.carry("filling", "bread", "between the slices of")
-    if p.has("filling2"):
-        p.carry("filling2", "bread", "between the slices of")
+    _slice_two_onto(p, "bread", "filling", "plate")
 
 
 @family(
     "make_salad",
     ("Kitchen",),
-    {"lettuce": ("Lettuce",), "tomato": ("Tomato",), "bowl": DISH},
+    {"lettuce": ("Lettuce",), "tomato": ("Tomato",), "bowl": ("Bowl", "Plate"), "knife": KNIVES,
+     "counter": ("CounterTop",)},
     (
         "Make a salad.",
         "Could you make me a fresh salad?",
-        "I want a {lettuce} and {tomato} salad.",
+        "Make a salad with {lettuce} and {tomato} in a {bowl}.",
         "Please prepare a salad in the {bowl}.",
         "Can you chop some vegetables for a salad?",
-        "How would you make a salad for dinner?",
     ),
-    {"knife": ("Knife", "ButterKnife")},
-)
+)  # fmt: skip
 def _make_salad(p: PlanBuilder) -> None:
-    p.carry("lettuce", "bowl", "into")
-    p.carry("tomato", "bowl", "into")
-    if p.has("knife"):
-        p.fetch("knife")
-        p.add("Move", "to {bowl}", "bowl")
-        p.add("Press", "{knife} down to chop the vegetables in {bowl}", "knife", "bowl")
-        p.put("knife", "bowl", "beside", move=False)
+    _slice_two_onto(p, "lettuce", "tomato", "bowl")
 
 
 @family(
-    "wash_dishes",
-    ("Kitchen",),
-    {"dish": ("Plate", "Bowl", "Mug", "Cup", "Pan", "Pot"), "sink": SINK, "faucet": ("Faucet",), "counter": ("CounterTop",)},
+    "wash",
+    ("Kitchen", "Bathroom"),
+    {"item": (*FOOD, "Plate", "Bowl", "Mug", "Cup", "Pan", "Pot", "Fork", "Spoon", "Knife", "SoapBar", "Cloth"),
+     "sink": ("SinkBasin", "Sink"), "faucet": ("Faucet",)},
     (
-        "Wash the dishes.",
-        "Could you wash the {dish}?",
-        "The {dish} is dirty, please clean it.",
-        "Can you do the washing up?",
-        "Please rinse the {dish} in the {sink}.",
-        "Would you clean the dirty {dish} for me?",
+        "Wash the {item}.",
+        "Could you rinse the {item}?",
+        "The {item} is dirty, please put it in the sink and turn on the tap.",
+        "Can you wash the {item} in the {sink}?",
+        "Please clean the {item} with some water.",
     ),
-    {"sponge": ("DishSponge",)},
-)
-def _wash_dishes(p: PlanBuilder) -> None:
-    p.fetch("dish")
-    p.put("dish", "sink", "into")
-    p.water("faucet", on=True)
-    if p.has("sponge"):
-        p.add("Grasp", "{sponge}", "sponge")
-        p.add("Push", "{sponge} across {dish} to scrub it", "sponge", "dish")
-        p.add("Release", "{sponge}", "sponge")
-    p.water("faucet", on=False)
-    p.add("Grasp", "the clean {dish}", "dish")
-    p.put("dish", "counter")
+)  # fmt: skip
+def _wash(p: PlanBuilder) -> None:
+    p.carry("item", "sink")
+    p.switch("faucet", on=True)
+    p.goal("placed", "item", "sink")
+    p.goal("on", "faucet")
+
+
+def _fill_at_tap(p: PlanBuilder, vessel: str) -> None:
+    p.carry(vessel, "sink")
+    p.switch("faucet", on=True)
+    p.switch("faucet", on=False)
+    p.add("Grasp", f"{{{vessel}}} full of water", vessel)
 
 
 @family(
     "boil_water",
     ("Kitchen",),
-    {"kettle": ("Kettle", "Pot"), "sink": SINK, "faucet": ("Faucet",), "burner": ("StoveBurner",), "knob": ("StoveKnob",)},
+    {"kettle": ("Kettle", "Pot"), "sink": ("SinkBasin", "Sink"), "faucet": ("Faucet",),
+     "burner": ("StoveBurner",), "knob": ("StoveKnob",)},
     (
         "Boil some water.",
         "Could you boil water in the {kettle}?",
         "I want to make tea, please heat up some water.",
         "Can you put water on the stove?",
-        "Please fill the {kettle} and heat it on the {burner}.",
+        "Please fill the {kettle} and heat it on the stove.",
     ),
-)
+)  # fmt: skip
 def _boil_water(p: PlanBuilder) -> None:
-    p.fetch("kettle")
-    p.add("Move", "to {sink}", "sink")
-    p.add("Align", "{kettle} under {faucet}", "kettle", "faucet")
-    p.water("faucet", on=True)
-    p.water("faucet", on=False)
+    _fill_at_tap(p, "kettle")
     p.put("kettle", "burner")
-    p.add("Rotate", "{knob} to turn on {burner}", "knob", "burner")
+    p.switch("knob", on=True)
+    p.goal("filled", "kettle")
+    p.goal("placed", "kettle", "burner")
+    p.goal("on", "knob")
+
+
+@family(
+    "cook_in_pot",
+    ("Kitchen",),
+    {"pot": ("Pot",), "food": ("Potato", "Egg"), "sink": ("SinkBasin", "Sink"), "faucet": ("Faucet",),
+     "burner": ("StoveBurner",), "knob": ("StoveKnob",)},
+    (
+        "Boil the {food}.",
+        "Could you cook the {food} in a pot of water?",
+        "Please cook the {food} on the stove.",
+        "I want a boiled {food}.",
+    ),
+)  # fmt: skip
+def _cook_in_pot(p: PlanBuilder) -> None:
+    _fill_at_tap(p, "pot")
+    p.put("pot", "burner")
+    p.carry("food", "pot")
+    p.switch("knob", on=True)
+    p.goal("filled", "pot")
+    p.goal("placed", "pot", "burner")
+    p.goal("placed", "food", "pot")
+    p.goal("on", "knob")
 
 
 @family(
@@ -257,220 +546,99 @@ def _boil_water(p: PlanBuilder) -> None:
         "Fry an egg.",
         "Could you cook a fried egg for me?",
         "I'd like eggs for breakfast.",
-        "Please fry the {egg} in the {pan}.",
-        "Can you make me a fried egg?",
+        "Put the {pan} on the stove, put an {egg} in it and turn the stove on.",
     ),
 )
 def _fry_egg(p: PlanBuilder) -> None:
     p.carry("pan", "burner")
-    p.add("Rotate", "{knob} to turn on {burner}", "knob", "burner")
-    p.fetch("egg")
-    p.add("Move", "to {pan}", "pan")
-    p.add("Press", "{egg} against the rim of {pan} to crack it", "egg", "pan")
-    p.add("Release", "the shell of {egg}", "egg")
-    p.add("Rotate", "{knob} to turn off {burner}", "knob", "burner")
+    p.carry("egg", "pan")
+    p.switch("knob", on=True)
+    p.goal("placed", "pan", "burner")
+    p.goal("placed", "egg", "pan")
+    p.goal("on", "knob")
 
 
 @family(
     "heat_food",
     ("Kitchen",),
-    {"food": ("Potato", "Bread", "Egg", "Apple", "Tomato"), "dish": DISH, "microwave": ("Microwave",)},
+    {"food": (*FOOD, "Mug", "Cup", "Bowl"), "microwave": ("Microwave",)},
     (
         "Heat up the {food} in the microwave.",
-        "Could you warm up some food for me?",
+        "Could you warm up the {food}?",
         "I want a warm {food}.",
-        "Please microwave the {food} on the {dish}.",
+        "Please microwave the {food}.",
         "Can you heat the {food}?",
     ),
 )
 def _heat_food(p: PlanBuilder) -> None:
-    p.carry("food", "dish")
-    p.add("Grasp", "{dish}", "dish")
-    p.add("Lift", "{dish}", "dish")
-    p.add("Move", "to {microwave}", "microwave")
-    p.add("Pull", "the door of {microwave} open", "microwave")
-    p.put("dish", "microwave", "inside", move=False)
-    p.add("Push", "the door of {microwave} closed", "microwave")
-    p.add("Press", "the start button of {microwave}", "microwave")
-
-
-@family(
-    "store_food",
-    ("Kitchen",),
-    {"food": ("Apple", "Tomato", "Lettuce", "Egg", "Potato", "Bread"), "fridge": ("Fridge",)},
-    (
-        "Put the {food} in the fridge.",
-        "Could you store the {food} in the {fridge}?",
-        "The {food} should be kept cold, please put it away.",
-        "Can you keep the {food} fresh for me?",
-        "Please put the {food} away in the {fridge}.",
-    ),
-)
-def _store_food(p: PlanBuilder) -> None:
-    p.fetch("food")
-    p.add("Move", "to {fridge}", "fridge")
-    p.add("Pull", "the door of {fridge} open", "fridge")
-    p.put("food", "fridge", "inside", move=False)
-    p.add("Push", "the door of {fridge} closed", "fridge")
+    p.carry("food", "microwave")
+    p.add("Press", "the start button of {microwave} to turn it on", "microwave")
+    p.goal("placed", "food", "microwave")
+    p.goal("closed", "microwave")
+    p.goal("on", "microwave")
 
 
 @family(
     "pour_drink",
     ("Kitchen",),
-    {"bottle": ("WineBottle", "Bottle"), "mug": DRINKWARE, "counter": ("CounterTop",)},
+    {"bottle": ("WineBottle", "Bottle"), "mug": DRINKWARE, "counter": ("CounterTop", "DiningTable")},
     (
         "Pour me a drink.",
-        "Could you pour something from the {bottle} into the {mug}?",
+        "Pour me a glass of wine.",
         "I'm thirsty, can you get me a drink?",
-        "Please fill the {mug} from the {bottle}.",
+        "Please fill the {mug} from the {bottle} and give it to me.",
         "Can I have a drink in the {mug}?",
     ),
 )
 def _pour_drink(p: PlanBuilder) -> None:
     p.fetch("bottle")
     p.add("Move", "to {mug}", "mug")
-    p.add("Align", "{bottle} above {mug}", "bottle", "mug")
+    p.add("Grasp", "{mug}", "mug")
     p.add("Pour", "the drink from {bottle} into {mug}", "bottle", "mug")
     p.put("bottle", "counter")
-
-
-@family(
-    "set_table",
-    ("Kitchen",),
-    {"plate": ("Plate",), "table": ("DiningTable",), "cutlery": ("Fork", "Spoon", "ButterKnife")},
-    (
-        "Set the table for dinner.",
-        "Could you lay the table?",
-        "Please put a {plate} and a {cutlery} on the {table}.",
-        "Dinner is ready soon. Can you set the table?",
-        "Can you get the {table} ready for a meal?",
-    ),
-)
-def _set_table(p: PlanBuilder) -> None:
-    p.carry("plate", "table")
-    p.fetch("cutlery")
-    p.put("cutlery", "plate", "beside")
-
-
-@family(
-    "season_food",
-    ("Kitchen",),
-    {"salt": ("SaltShaker", "PepperShaker"), "dish": ("Pan", "Pot", "Plate", "Bowl"), "counter": ("CounterTop",)},
-    (
-        "Season the food.",
-        "Could you add some seasoning to the {dish}?",
-        "The food is bland, please season it.",
-        "Please sprinkle from the {salt} over the {dish}.",
-    ),
-)
-def _season_food(p: PlanBuilder) -> None:
-    p.fetch("salt")
-    p.add("Move", "to {dish}", "dish")
-    p.add("Align", "{salt} over {dish}", "salt", "dish")
-    p.add("Rotate", "{salt} upside down to sprinkle over {dish}", "salt", "dish")
-    p.put("salt", "counter")
-
-
-@family(
-    "slice_food",
-    ("Kitchen",),
-    {"food": ("Apple", "Tomato", "Potato", "Bread", "Lettuce"), "knife": ("Knife", "ButterKnife"), "counter": ("CounterTop",)},
-    (
-        "Slice the {food}.",
-        "Could you cut the {food} for me?",
-        "I'd like the {food} cut into pieces.",
-        "Please chop the {food} with the {knife}.",
-    ),
-)
-def _slice_food(p: PlanBuilder) -> None:
-    p.carry("food", "counter")
-    p.fetch("knife")
-    p.add("Align", "{knife} with {food}", "knife", "food")
-    p.add("Press", "{knife} down to slice {food}", "knife", "food")
-    p.put("knife", "counter", move=False)
+    p.deliver("mug")
+    p.goal("filled", "mug")
+    p.goal("delivered", "mug")
 
 
 @family(
     "water_plant_from_tap",
     ("Kitchen",),
-    {"plant": ("HousePlant",), "container": ("Cup", "Mug", "Bowl", "Pot"), "sink": SINK, "faucet": ("Faucet",)},
+    {"plant": ("HousePlant",), "container": ("Cup", "Mug", "Bowl", "Pot"), "sink": ("SinkBasin", "Sink"),
+     "faucet": ("Faucet",)},
     (
         "Water the plant.",
         "Could you water the {plant}?",
         "The {plant} looks dry.",
         "Please give the {plant} some water using the {container}.",
-        "Can you take care of the plant?",
     ),
-)
+)  # fmt: skip
 def _water_plant_tap(p: PlanBuilder) -> None:
-    p.fetch("container")
-    p.add("Move", "to {sink}", "sink")
-    p.add("Align", "{container} under {faucet}", "container", "faucet")
-    p.water("faucet", on=True)
-    p.water("faucet", on=False)
+    _fill_at_tap(p, "container")
     p.add("Move", "to {plant}", "plant")
     p.add("Pour", "the water from {container} onto {plant}", "container", "plant")
-    p.put("container", "sink", "into")
-
-
-# --- any room ------------------------------------------------------------------------------
+    p.goal("filled", "plant")
 
 
 @family(
-    "turn_on_light",
-    ALL_ROOMS,
-    {"switch": ("LightSwitch",)},
+    "set_table",
+    ("Kitchen",),
+    {"plate": ("Plate",), "cutlery": ("Fork", "Spoon", "ButterKnife"), "table": ("DiningTable", "CounterTop")},
     (
-        "Turn on the light.",
-        "It's too dark in here.",
-        "Could you switch the lights on?",
-        "Can you make the room brighter?",
-        "Please flip the {switch}.",
-        "I can't see anything, can you help?",
+        "Set the table for dinner.",
+        "Could you lay the table?",
+        "Put a {plate} and a {cutlery} on the {table}.",
+        "Dinner is ready soon. Can you set the table?",
     ),
-    weight=0.25,
 )
-def _turn_on_light(p: PlanBuilder) -> None:
-    p.press("switch", "toggle of")
-
-
-@family(
-    "throw_away",
-    ALL_ROOMS,
-    {"trash": ("AluminumFoil", "PaperTowelRoll", "Newspaper", "TissueBox", "ToiletPaper", "GarbageBag"), "bin": ("GarbageCan",)},
-    (
-        "Throw away the {trash}.",
-        "Could you put the {trash} in the {bin}?",
-        "Please get rid of the {trash}.",
-        "Can you clean up the trash?",
-        "The {trash} is garbage, throw it out.",
-    ),
-    weight=0.5,
-)
-def _throw_away(p: PlanBuilder) -> None:
-    p.carry("trash", "bin", "into")
-
-
-@family(
-    "light_candle",
-    ("LivingRoom", "Bathroom"),
-    {"candle": ("Candle",)},
-    (
-        "Light the candle.",
-        "Could you light the {candle}?",
-        "Let's make it cosy in here.",
-        "Can you set a relaxing mood?",
-    ),
-    weight=0.4,
-)
-def _light_candle(p: PlanBuilder) -> None:
-    p.press("candle", "wick switch of")
+def _set_table(p: PlanBuilder) -> None:
+    p.carry("plate", "table")
+    p.carry("cutlery", "table")
+    p.goal("placed", "plate", "table")
+    p.goal("placed", "cutlery", "table")
 
 
 # --- living room and bedroom ---------------------------------------------------------------
-
-SEAT = ("Sofa", "ArmChair")
-STORAGE = ("ShelvingUnit", "Shelf", "Drawer", "Dresser", "SideTable", "CoffeeTable", "TVStand", "Desk")
 
 
 @family(
@@ -478,134 +646,58 @@ STORAGE = ("ShelvingUnit", "Shelf", "Drawer", "Dresser", "SideTable", "CoffeeTab
     ("LivingRoom", "Bedroom"),
     {"tv": ("Television",), "remote": ("RemoteControl",)},
     (
-        "Turn on the TV.",
         "I want to watch TV.",
-        "Could you switch on the {tv}?",
+        "Turn on the {tv} with the {remote}.",
         "Can you put the television on for me?",
         "Is there something on TV? Please turn it on.",
         "Please find the {remote} and start the {tv}.",
     ),
-    {"seat": SEAT},
 )
 def _watch_tv(p: PlanBuilder) -> None:
     p.fetch("remote")
-    if p.has("seat"):
-        p.add("Move", "to {seat}", "seat")
-    p.add("Align", "{remote} toward {tv}", "remote", "tv")
+    p.add("Align", "{remote} with {tv}", "remote", "tv")
     p.add("Press", "the power button of {remote} to turn on {tv}", "remote", "tv")
-    if p.has("seat"):
-        p.put("remote", "seat", move=False)
+    p.goal("on", "tv")
 
 
 @family(
     "read_book",
     ("LivingRoom", "Bedroom"),
-    {"book": ("Book", "Newspaper"), "seat": ("Sofa", "ArmChair", "Bed", "Chair")},
+    {"book": ("Book", "Newspaper"), "lamp": ("FloorLamp", "DeskLamp")},
     (
         "I want to read.",
-        "Could you get me the {book}?",
-        "Bring the {book} to the {seat} so I can read.",
+        "Could you turn on the {lamp} and bring me the {book}?",
         "Can you help me read something?",
-        "Please get me something to read.",
+        "It's too dark to read. Please get me the {book}.",
     ),
-    {"lamp": ("FloorLamp", "DeskLamp")},
 )
 def _read_book(p: PlanBuilder) -> None:
-    if p.has("lamp"):
-        p.press("lamp", "switch of")
+    p.add("Move", "to {lamp}", "lamp")
+    p.switch("lamp", on=True)
     p.fetch("book")
-    p.put("book", "seat")
-    p.add("Rotate", "the cover of {book} open", "book")
-
-
-SMALL_THINGS = (
-    "Book",
-    "RemoteControl",
-    "KeyChain",
-    "CellPhone",
-    "CreditCard",
-    "Pen",
-    "Pencil",
-    "Watch",
-    "CD",
-    "Newspaper",
-    "AlarmClock",
-    "TeddyBear",
-)
-
-
-@family(
-    "tidy_up",
-    ("LivingRoom", "Bedroom"),
-    {"item": SMALL_THINGS, "item2": SMALL_THINGS, "storage": STORAGE},
-    (
-        "Tidy up the room.",
-        "Could you put the {item} and the {item2} away?",
-        "This room is messy, please clean it up.",
-        "Can you put the {item} and the {item2} on the {storage}?",
-        "Please put things back where they belong.",
-        "How about tidying up a bit?",
-    ),
-    weight=0.6,
-)
-def _tidy_up(p: PlanBuilder) -> None:
-    p.carry("item", "storage")
-    p.carry("item2", "storage")
-
-
-@family(
-    "bring_item",
-    ("LivingRoom", "Bedroom"),
-    {
-        "item": ("KeyChain", "CellPhone", "RemoteControl", "Watch", "CreditCard", "Laptop", "TennisRacket", "BasketBall"),
-        "place": ("Sofa", "Bed", "CoffeeTable", "SideTable", "Desk", "ArmChair", "DiningTable"),
-    },
-    (
-        "Bring me the {item}.",
-        "Where is my {item}? Put it on the {place}.",
-        "Could you get the {item} for me?",
-        "I'm leaving soon, I need my {item}.",
-        "Please fetch the {item} and leave it on the {place}.",
-    ),
-    weight=0.5,
-)
-def _bring_item(p: PlanBuilder) -> None:
-    p.carry("item", "place")
+    p.deliver("book")
+    p.goal("on", "lamp")
+    p.goal("delivered", "book")
 
 
 @family(
     "use_laptop",
     ("LivingRoom", "Bedroom"),
-    {"laptop": ("Laptop",), "desk": ("Desk", "DiningTable", "CoffeeTable")},
+    {"laptop": ("Laptop",), "desk": ("Desk", "DiningTable", "CoffeeTable", "SideTable")},
     (
         "I need to work on the computer.",
         "Could you set up the {laptop} on the {desk}?",
         "Please get the laptop ready for me.",
-        "Can you turn on the {laptop}?",
         "I want to check my email.",
     ),
 )
 def _use_laptop(p: PlanBuilder) -> None:
     p.carry("laptop", "desk")
-    p.add("Rotate", "the lid of {laptop} open", "laptop")
-    p.add("Press", "the power button of {laptop}", "laptop")
-
-
-@family(
-    "arrange_pillow",
-    ("LivingRoom", "Bedroom"),
-    {"pillow": ("Pillow",), "seat": ("Sofa", "ArmChair", "Bed")},
-    (
-        "Put the {pillow} on the {seat}.",
-        "Could you arrange the pillows?",
-        "Please make the {seat} comfortable.",
-        "Can you fluff up the {pillow}?",
-    ),
-)
-def _arrange_pillow(p: PlanBuilder) -> None:
-    p.fetch("pillow")
-    p.put("pillow", "seat")
-    p.add("Align", "{pillow} with the back of {seat}", "pillow", "seat")
+    p.add("Pull", "the lid of {laptop} open", "laptop")
+    p.add("Press", "the power button of {laptop} to turn it on", "laptop")
+    p.goal("placed", "laptop", "desk")
+    p.goal("open", "laptop")
+    p.goal("on", "laptop")
 
 
 @family(
@@ -617,121 +709,35 @@ def _arrange_pillow(p: PlanBuilder) -> None:
         "Could you water the {plant}?",
         "The {plant} looks dry.",
         "Please use the {can} on the {plant}.",
-        "Can you take care of the plant?",
     ),
 )
 def _water_plant(p: PlanBuilder) -> None:
     p.fetch("can")
     p.add("Move", "to {plant}", "plant")
-    p.add("Align", "the spout of {can} over {plant}", "can", "plant")
-    p.add("Pour", "the water from {can} onto {plant}", "can", "plant")
-    p.put("can", "plant", "beside", move=False)
+    p.add("Pour", "water from {can} onto {plant}", "can", "plant")
+    p.goal("filled", "plant")
 
 
 @family(
-    "turn_on_lamp",
-    ("LivingRoom", "Bedroom"),
-    {"lamp": ("FloorLamp", "DeskLamp")},
-    (
-        "Turn on the lamp.",
-        "Could you switch on the {lamp}?",
-        "I need some light to read.",
-        "Can you make it a bit brighter here?",
-    ),
-    weight=0.3,
-)
-def _turn_on_lamp(p: PlanBuilder) -> None:
-    p.press("lamp", "switch of")
-
-
-# --- bedroom -------------------------------------------------------------------------------
-
-
-@family(
-    "set_alarm",
+    "go_to_sleep",
     ("Bedroom",),
-    {"clock": ("AlarmClock",), "place": ("SideTable", "Dresser", "Desk", "Shelf")},
+    {"switch": ("LightSwitch",), "lamp": ("DeskLamp", "FloorLamp")},
     (
-        "Set an alarm for tomorrow morning.",
-        "Could you set the {clock}?",
-        "I have to get up early, please set the alarm.",
-        "Can you make sure I wake up on time?",
+        "I'm going to sleep.",
+        "Turn off all the lights, please.",
+        "Could you make the room dark?",
+        "Good night! Switch everything off.",
     ),
 )
-def _set_alarm(p: PlanBuilder) -> None:
-    p.fetch("clock")
-    p.add("Rotate", "the knob of {clock} to the wake-up time", "clock")
-    p.add("Press", "the alarm button of {clock}", "clock")
-    p.put("clock", "place")
-
-
-@family(
-    "make_bed",
-    ("Bedroom",),
-    {"bed": ("Bed",), "pillow": ("Pillow",)},
-    (
-        "Make the bed.",
-        "Could you tidy the {bed}?",
-        "Please straighten the {bed} and put the {pillow} back.",
-        "The bed is a mess, can you fix it?",
-    ),
-)
-def _make_bed(p: PlanBuilder) -> None:
-    p.add("Move", "to {bed}", "bed")
-    p.add("Pull", "the sheet of {bed} straight", "bed")
-    p.add("Grasp", "{pillow}", "pillow")
-    p.add("Lift", "{pillow}", "pillow")
-    p.put("pillow", "bed", "at the head of", move=False)
-    p.add("Align", "{pillow} with {bed}", "pillow", "bed")
-
-
-@family(
-    "vacuum",
-    ("Bedroom", "LivingRoom"),
-    {"vacuum": ("VacuumCleaner",), "floor": ("Floor",)},
-    (
-        "Vacuum the floor.",
-        "Could you clean the {floor}?",
-        "The floor is dusty, please vacuum it.",
-        "Can you run the {vacuum}?",
-    ),
-)
-def _vacuum(p: PlanBuilder) -> None:
-    p.add("Move", "to {vacuum}", "vacuum")
-    p.add("Grasp", "the handle of {vacuum}", "vacuum")
-    p.add("Press", "the power button of {vacuum}", "vacuum")
-    p.add("Push", "{vacuum} across {floor}", "vacuum", "floor")
-    p.add("Press", "the power button of {vacuum} again to turn it off", "vacuum")
-    p.add("Release", "{vacuum}", "vacuum")
-
-
-@family(
-    "laundry",
-    ("Bedroom", "Bathroom"),
-    {"cloth": ("Cloth", "Towel"), "hamper": ("LaundryHamper",)},
-    (
-        "Put the dirty clothes in the hamper.",
-        "Could you put the {cloth} in the {hamper}?",
-        "Please collect the laundry.",
-        "Can you clean up the dirty {cloth}?",
-    ),
-)
-def _laundry(p: PlanBuilder) -> None:
-    p.carry("cloth", "hamper", "into")
-
-
-@family(
-    "teddy_to_bed",
-    ("Bedroom",),
-    {"toy": ("TeddyBear",), "bed": ("Bed",)},
-    (
-        "Put the {toy} on the bed.",
-        "Could you bring the {toy} to the {bed}?",
-        "My kid wants the teddy bear for the night.",
-    ),
-)
-def _teddy(p: PlanBuilder) -> None:
-    p.carry("toy", "bed")
+def _sleep(p: PlanBuilder) -> None:
+    p.init("on", "switch")
+    p.init("on", "lamp")
+    p.add("Move", "to {lamp}", "lamp")
+    p.switch("lamp", on=False)
+    p.add("Move", "to {switch}", "switch")
+    p.switch("switch", on=False)
+    p.goal("off", "lamp")
+    p.goal("off", "switch")
 
 
 # --- bathroom ------------------------------------------------------------------------------
@@ -740,124 +746,59 @@ def _teddy(p: PlanBuilder) -> None:
 @family(
     "take_shower",
     ("Bathroom",),
-    {"shower": ("ShowerHead",), "towel": ("Towel", "HandTowel")},
+    {"shower": ("ShowerHead",), "curtain": ("ShowerCurtain", "ShowerDoor")},
     (
         "I want to take a shower.",
         "Could you get the shower ready?",
-        "Please turn on the {shower} and get me a {towel}.",
+        "Please open the {curtain} and turn on the {shower}.",
         "Can you prepare a shower for me?",
-        "I'm going to shower, can you help?",
     ),
-    {"curtain": ("ShowerCurtain", "ShowerDoor"), "soap": ("SoapBar", "SoapBottle")},
 )
 def _take_shower(p: PlanBuilder) -> None:
-    if p.has("curtain"):
-        p.add("Move", "to {curtain}", "curtain")
-        p.add("Pull", "{curtain} open", "curtain")
+    p.add("Move", "to {curtain}", "curtain")
+    p.add("Pull", "{curtain} open", "curtain")
     p.add("Move", "to {shower}", "shower")
-    p.add("Rotate", "the handle of {shower} to turn the water on", "shower")
-    if p.has("soap"):
-        p.carry("soap", "shower", "within reach of")
-    p.fetch("towel")
-    p.put("towel", "shower", "near")
+    p.switch("shower", on=True)
+    p.goal("open", "curtain")
+    p.goal("on", "shower")
 
 
 @family(
     "wash_hands",
     ("Bathroom",),
-    {"sink": SINK, "faucet": ("Faucet",), "soap": ("SoapBar", "SoapBottle")},
+    {"sink": ("SinkBasin", "Sink"), "faucet": ("Faucet",), "soap": ("SoapBar", "SoapBottle")},
     (
         "I want to wash my hands.",
         "Could you help me wash my hands?",
-        "Please get the {soap} and turn on the tap.",
+        "Please turn on the tap and hand me the {soap}.",
         "My hands are dirty, what should I do?",
-        "Can you prepare the {sink} for hand washing?",
     ),
-    {"towel": ("HandTowel", "Towel")},
 )
 def _wash_hands(p: PlanBuilder) -> None:
     p.add("Move", "to {sink}", "sink")
-    p.water("faucet", on=True)
-    p.add("Grasp", "{soap}", "soap")
-    p.add("Press", "{soap} to get some soap", "soap")
-    p.add("Release", "{soap}", "soap")
-    p.water("faucet", on=False)
-    if p.has("towel"):
-        p.fetch("towel")
-        p.put("towel", "sink", "beside", move=False)
+    p.switch("faucet", on=True)
+    p.fetch("soap")
+    p.deliver("soap")
+    p.goal("on", "faucet")
+    p.goal("delivered", "soap")
 
 
 @family(
-    "clean_toilet",
-    ("Bathroom",),
-    {"toilet": ("Toilet",), "brush": ("ScrubBrush",)},
+    "throw_away",
+    ALL_ROOMS,
+    {"trash": ("AluminumFoil", "PaperTowelRoll", "Newspaper", "TissueBox", "ToiletPaper", "Apple", "Bottle"),
+     "bin": ("GarbageCan",)},
     (
-        "Clean the toilet.",
-        "Could you scrub the {toilet}?",
-        "The toilet is dirty, please clean it.",
-        "Can you use the {brush} on the {toilet}?",
+        "Throw away the {trash}.",
+        "Throw the old {trash} into the {bin}.",
+        "Please get rid of the {trash}.",
+        "The {trash} is garbage, throw it out.",
     ),
-    {"spray": ("SprayBottle",)},
-)
-def _clean_toilet(p: PlanBuilder) -> None:
-    if p.has("spray"):
-        p.fetch("spray")
-        p.add("Move", "to {toilet}", "toilet")
-        p.add("Press", "the trigger of {spray} over {toilet}", "spray", "toilet")
-        p.put("spray", "toilet", "beside", move=False)
-    p.fetch("brush")
-    p.add("Move", "to {toilet}", "toilet")
-    p.add("Push", "{brush} around the bowl of {toilet}", "brush", "toilet")
-    p.put("brush", "toilet", "beside", move=False)
-    p.add("Press", "the flush lever of {toilet}", "toilet")
-
-
-@family(
-    "unclog_toilet",
-    ("Bathroom",),
-    {"toilet": ("Toilet",), "plunger": ("Plunger",)},
-    (
-        "The toilet is clogged.",
-        "Could you unclog the {toilet}?",
-        "Please fix the blocked toilet with the {plunger}.",
-    ),
-)
-def _unclog(p: PlanBuilder) -> None:
-    p.fetch("plunger")
-    p.add("Move", "to {toilet}", "toilet")
-    p.add("Align", "{plunger} with the drain of {toilet}", "plunger", "toilet")
-    p.add("Push", "{plunger} down into {toilet}", "plunger", "toilet")
-    p.add("Pull", "{plunger} up", "plunger")
-    p.put("plunger", "toilet", "beside", move=False)
-    p.add("Press", "the flush lever of {toilet}", "toilet")
-
-
-@family(
-    "flush_toilet",
-    ("Bathroom",),
-    {"toilet": ("Toilet",)},
-    ("Flush the toilet.", "Could you flush the {toilet}?", "Somebody forgot to flush."),
-    weight=0.4,
-)
-def _flush(p: PlanBuilder) -> None:
-    p.press("toilet", "flush lever of")
-
-
-@family(
-    "replace_toilet_paper",
-    ("Bathroom",),
-    {"paper": ("ToiletPaper",), "hanger": ("ToiletPaperHanger",)},
-    (
-        "Replace the toilet paper.",
-        "We're out of toilet paper, can you fix that?",
-        "Could you put the {paper} on the {hanger}?",
-    ),
-)
-def _toilet_paper(p: PlanBuilder) -> None:
-    p.fetch("paper")
-    p.add("Move", "to {hanger}", "hanger")
-    p.add("Align", "{paper} with {hanger}", "paper", "hanger")
-    p.put("paper", "hanger", "onto", move=False)
+    composable=True,
+)  # fmt: skip
+def _throw_away(p: PlanBuilder) -> None:
+    p.carry("trash", "bin")
+    p.goal("placed", "trash", "bin")
 
 
 @family(
@@ -872,41 +813,31 @@ def _toilet_paper(p: PlanBuilder) -> None:
 )
 def _hang_towel(p: PlanBuilder) -> None:
     p.carry("towel", "holder")
+    p.goal("placed", "towel", "holder")
 
 
 @family(
-    "clean_mirror",
-    ("Bathroom", "Bedroom", "LivingRoom", "Kitchen"),
-    {"mirror": ("Mirror",), "spray": ("SprayBottle",), "cloth": ("Cloth", "DishSponge", "PaperTowelRoll")},
+    "replace_toilet_paper",
+    ("Bathroom",),
+    {"paper": ("ToiletPaper",), "hanger": ("ToiletPaperHanger",)},
     (
-        "Clean the mirror.",
-        "Could you wipe the {mirror}?",
-        "The mirror is smudged, please clean it.",
-        "Can you polish the {mirror} with the {cloth}?",
+        "Replace the toilet paper.",
+        "We're out of toilet paper, can you fix that?",
+        "Could you put the {paper} on the {hanger}?",
     ),
 )
-def _clean_mirror(p: PlanBuilder) -> None:
-    p.fetch("spray")
-    p.add("Move", "to {mirror}", "mirror")
-    p.add("Press", "the trigger of {spray} toward {mirror}", "spray", "mirror")
-    p.put("spray", "mirror", "below", move=False)
-    p.fetch("cloth")
-    p.add("Move", "to {mirror}", "mirror")
-    p.add("Push", "{cloth} across {mirror} to wipe it", "cloth", "mirror")
-    p.add("Release", "{cloth}", "cloth")
+def _toilet_paper(p: PlanBuilder) -> None:
+    p.carry("paper", "hanger")
+    p.goal("placed", "paper", "hanger")
 
 
 @family(
     "take_bath",
     ("Bathroom",),
-    {"tub": ("Bathtub", "BathtubBasin"), "faucet": ("Faucet",)},
-    (
-        "I want to take a bath.",
-        "Could you run a bath for me?",
-        "Please fill the {tub} with water.",
-    ),
+    {"tub": ("BathtubBasin", "Bathtub"), "faucet": ("Faucet",)},
+    ("I want to take a bath.", "Could you run a bath for me?", "Please fill the {tub} with water."),
 )
 def _take_bath(p: PlanBuilder) -> None:
     p.add("Move", "to {tub}", "tub")
-    p.water("faucet", on=True)
-    p.water("faucet", on=False)
+    p.switch("faucet", on=True)
+    p.goal("on", "faucet")

@@ -1,0 +1,80 @@
+"""The dataset card: counts per room type, per source and instruction family, a step-length
+histogram (the paper compares its plans' lengths with ALFRED's this way), and the filter report."""
+
+from __future__ import annotations
+
+import json
+from collections import Counter
+from pathlib import Path
+
+from .dataset import file_hash, read
+
+
+def family_of(name: str) -> str:
+    return "compound (two tasks)" if "+" in name else name or "(none)"
+
+
+def write_card(dataset: str | Path, out_dir: str | Path, filter_report: dict | None = None) -> Path:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    dataset, out_dir = Path(dataset), Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    samples = list(read(dataset))
+    rooms = Counter(s.room for s in samples)
+    families = Counter(family_of(s.family) for s in samples)
+    sources = Counter(s.source for s in samples)
+    lengths = Counter(len(s.steps) for s in samples)
+    scenes = {s.scene for s in samples}
+    lists = {s.input for s in samples}
+
+    fig, ax = plt.subplots(figsize=(6, 3.2), dpi=120)
+    xs = sorted(lengths)
+    ax.bar(xs, [lengths[x] / len(samples) * 100 for x in xs], color="#3b7dd8")
+    ax.set_xlabel("steps per plan")
+    ax.set_ylabel("% of samples")
+    ax.set_title(f"{dataset.name}: plan length ({len(samples)} samples)")
+    fig.tight_layout()
+    png = out_dir / "step_lengths.png"
+    fig.savefig(png)
+    plt.close(fig)
+
+    mean = sum(k * v for k, v in lengths.items()) / max(1, len(samples))
+    lines = [
+        f"# Dataset card: {dataset.name}",
+        "",
+        f"- samples: {len(samples)}; distinct object lists: {len(lists)}; "
+        f"floor plans: {len(scenes)} (training split only)",
+        f"- sha256: `{file_hash(dataset)}`",
+        f"- sources: {', '.join(f'{k} {v}' for k, v in sources.most_common())}",
+        f"- mean plan length: {mean:.2f} steps (min {min(lengths, default=0)}, max {max(lengths, default=0)})",
+        "- format: JSON Lines, Alpaca-style `instruction`/`input`/`output` plus `scene`, `room`, `source`, "
+        "`family`, `objects`, `steps`, `goal`, `init` (see train/README.md)",
+        "",
+        "## Per room type",
+        "",
+        "| room | samples |",
+        "|---|---|",
+        *[f"| {k} | {v} |" for k, v in sorted(rooms.items())],
+        "",
+        "## Per instruction family",
+        "",
+        "| family | samples |",
+        "|---|---|",
+        *[f"| {k} | {v} |" for k, v in families.most_common()],
+        "",
+        "## Plan length",
+        "",
+        f"![step lengths]({png.name})",
+        "",
+        "| steps | samples |",
+        "|---|---|",
+        *[f"| {k} | {lengths[k]} |" for k in xs],
+    ]
+    if filter_report:
+        lines += ["", "## Filter", "", "```json", json.dumps(filter_report, indent=2), "```"]
+    card = out_dir / "DATASET_CARD.md"
+    card.write_text("\n".join(lines) + "\n")
+    return card

@@ -68,6 +68,7 @@ class Planner:
         self._vocab = self.llm._model.vocab  # no public accessor; needed to check grammars and end tokens
         self._lock = threading.Lock()
         self._grammar = functools.lru_cache(maxsize=cfg.grammar_cache)(self._build_grammar)
+        self.prefix_tokens = self._tokens(self.prompt.build("", []).prefix)
 
     @property
     def model_id(self) -> str:
@@ -75,24 +76,34 @@ class Planner:
 
     # --- prompt ------------------------------------------------------------------------
 
-    def _tokens(self, segments: list[Segment]) -> list[int]:
+    def _tokens(self, segments: list[Segment], first: bool = True) -> list[int]:
         tokens: list[int] = []
         for n, (text, special) in enumerate(segments):
-            tokens += self.llm.tokenize(text.encode("utf-8"), add_bos=n == 0, special=special)
+            tokens += self.llm.tokenize(text.encode("utf-8"), add_bos=first and n == 0, special=special)
         return tokens
 
-    def prefix_tokens(self) -> list[int]:
-        """The constant part of every prompt (what the KV cache keeps between requests)."""
-        a = self._tokens(self.prompt.build("a", ["A"]))
-        b = self._tokens(self.prompt.build("b", ["B"]))
-        return a[: llama_cpp.Llama.longest_token_prefix(a, b)]
+    def _restore_prefix(self) -> int:
+        """Leave exactly the constant prefix evaluated; return how many of its tokens were reused.
+
+        The prefix is always evaluated alone and the request's part always as one batch after
+        it: llama.cpp's numbers depend on how tokens are batched, so this keeps a plan the same
+        whatever was asked before (same request and seed, same plan) and with the cache off.
+        """
+        n = len(self.prefix_tokens)
+        llm = self.llm
+        if self.cfg.prefix_cache and llm.n_tokens >= n and llm.input_ids[:n].tolist() == self.prefix_tokens:
+            llm.n_tokens = n  # the next eval drops the KV cells after the prefix
+            return n
+        llm.reset()
+        llm.eval(self.prefix_tokens)
+        return 0
 
     def warm(self) -> float:
         """Evaluate the constant prefix once, so the first request is as fast as the next ones."""
         started = time.perf_counter()
         with self._lock:
             self.llm.reset()
-            self.llm.eval(self.prefix_tokens())
+            self._restore_prefix()
         return time.perf_counter() - started
 
     # --- validation --------------------------------------------------------------------
@@ -133,7 +144,9 @@ class Planner:
         started = time.perf_counter()
         checked = self._check(request)
         options = request.options
-        tokens = self._tokens(self.prompt.build(checked.instruction, checked.objects))
+        tokens = self.prefix_tokens + self._tokens(
+            self.prompt.build(checked.instruction, checked.objects).request, first=not self.prefix_tokens
+        )
         n_ctx = self.llm.n_ctx()
         if len(tokens) + options.max_tokens > n_ctx:
             raise TapaError(
@@ -146,15 +159,12 @@ class Planner:
         grammar = self._grammar(checked.names, options.max_steps) if options.grammar else None
         grammar_s = time.perf_counter() - grammar_started
         with self._lock:
-            if not self.cfg.prefix_cache:
-                self.llm.reset()
-            cached = llama_cpp.Llama.longest_token_prefix(self.llm.input_ids[: self.llm.n_tokens].tolist(), tokens)
             decode_started = time.perf_counter()
+            cached = self._restore_prefix()
             decoded = self._decode(tokens, checked, request, grammar, started, on_step)
             finished = time.perf_counter()
         first_token_at = decoded.first_token_at or finished
         prompt_s = first_token_at - decode_started
-        cached = min(cached, len(tokens))
         timings = {
             "grammar_s": grammar_s,
             "prompt_s": prompt_s,

@@ -24,6 +24,13 @@ from tapa_shared.schemas import ATOMIC_ACTIONS
 
 Segment = tuple[str, bool]  # (text, may contain control tokens)
 
+
+@dataclass(frozen=True)
+class Prompt:
+    prefix: list[Segment]  # the same for every request: header, rules, examples
+    request: list[Segment]  # this request's instruction and objects
+
+
 STYLES = ("alpaca", "chat")
 
 ALPACA_HEADER = (
@@ -135,14 +142,13 @@ class PromptBuilder:
             Jinja2ChatFormatter(chat_template, eos_token=eos_token, bos_token=bos_token) if style == "chat" else None
         )
 
-    def build(self, instruction: str, objects: list[str]) -> list[Segment]:
+    def build(self, instruction: str, objects: list[str]) -> Prompt:
         if self._chat is not None:
-            return self._chat_segments(instruction, objects)
-        segments: list[Segment] = [(ALPACA_HEADER + RULES + "\n\n", False)]
+            return self._chat_prompt(instruction, objects)
+        prefix = ALPACA_HEADER + RULES + "\n\n"
         for ex in self.examples:
-            segments.append((self._alpaca_block(ex.instruction, render_objects(ex.objects)) + ex.plan + "\n\n", False))
-        segments.append((self._alpaca_block(instruction, render_objects(objects)), False))
-        return segments
+            prefix += self._alpaca_block(ex.instruction, render_objects(ex.objects)) + ex.plan + "\n\n"
+        return Prompt([(prefix, False)], [(self._alpaca_block(instruction, render_objects(objects)), False)])
 
     @staticmethod
     def _alpaca_block(instruction: str, objects: str) -> str:
@@ -152,7 +158,7 @@ class PromptBuilder:
     def _user(instruction: str, objects: str) -> str:
         return f"Instruction: {instruction}\nInput: {objects}"
 
-    def _chat_segments(self, instruction: str, objects: list[str]) -> list[Segment]:
+    def _chat_prompt(self, instruction: str, objects: list[str]) -> Prompt:
         contents = [RULES]
         roles = ["system"]
         for ex in self.examples:
@@ -170,4 +176,5 @@ class PromptBuilder:
                 segments.append((contents[int(part)], False))
             elif part:
                 segments.append((part, True))
-        return segments
+        # Everything before the request's own content is the constant prefix.
+        return Prompt(segments[: -2 if segments[-1][1] else -1], segments[-2 if segments[-1][1] else -1 :])

@@ -45,7 +45,7 @@ def handler(planner: Planner):
 def build_service(bus: BusConfig, cfg: PlannerConfig, instance: str | None = None) -> tuple[Service, Planner]:
     """Load the model (TapaError bad_model if it cannot), warm the prompt prefix, declare the queryable."""
     planner = Planner(cfg)
-    log.info("planner: prompt prefix of %d tokens evaluated in %.2f s", len(planner.prefix_tokens()), planner.warm())
+    log.info("planner: prompt prefix of %d tokens evaluated in %.2f s", len(planner.prefix_tokens), planner.warm())
     service = Service(SERVICE, bus, instance)
     # One decoding at a time per model instance; queue_size more may wait, the next gets `busy`.
     service.queryable(

@@ -1,0 +1,76 @@
+"""Model loading: a user's GGUF, LoRA adapters, and every way a model file can be wrong."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import pytest
+from plannertest import LIVING_ROOM, request, write_lora
+from tapa_planner.config import PlannerConfig
+from tapa_planner.models import load_model
+from tapa_planner.planner import Planner
+from tapa_shared.errors import ErrorCode, TapaError
+
+
+def bad_model(**cfg) -> TapaError:
+    with pytest.raises(TapaError) as err:
+        load_model(PlannerConfig(n_threads=1, **cfg))
+    assert err.value.code == ErrorCode.BAD_MODEL
+    return err.value
+
+
+def test_missing_model_file(tmp_path: Path) -> None:
+    assert "does not exist" in bad_model(model_path=str(tmp_path / "nope.gguf")).message
+
+
+def test_unknown_shipped_model_name() -> None:
+    assert "smollm2-135m" in bad_model(model="llama-70b").message
+
+
+def test_not_a_gguf_file(tmp_path: Path) -> None:
+    path = tmp_path / "model.gguf"
+    path.write_bytes(b"PK\x03\x04" + os.urandom(1000))
+    assert "not a GGUF file" in bad_model(model_path=str(path)).message
+
+
+@pytest.mark.parametrize("keep", [100, 0.5])
+def test_corrupt_gguf_files(tmp_path: Path, shipped_model: Path, keep: float) -> None:
+    data = shipped_model.read_bytes()
+    path = tmp_path / "cut.gguf"
+    path.write_bytes(data[: keep if isinstance(keep, int) else int(len(data) * keep)])
+    assert "could not load" in bad_model(model_path=str(path)).message
+
+
+def test_gguf_magic_then_garbage(tmp_path: Path) -> None:
+    path = tmp_path / "garbage.gguf"
+    path.write_bytes(b"GGUF" + os.urandom(4096))
+    assert "could not load" in bad_model(model_path=str(path)).message
+
+
+@pytest.mark.parametrize(
+    ("arch", "n_in"),
+    [("llama", 1024), ("gemma3", 576)],  # tensor shapes of another model; another architecture
+)
+def test_lora_adapter_that_does_not_fit(tmp_path: Path, arch: str, n_in: int) -> None:
+    lora = write_lora(tmp_path / "adapter.gguf", arch=arch, n_in=n_in)
+    assert "does not fit" in bad_model(lora_path=str(lora)).message
+
+
+def test_a_model_file_is_not_an_adapter(shipped_model: Path) -> None:
+    assert "does not fit" in bad_model(lora_path=str(shipped_model)).message
+
+
+def test_missing_lora_adapter(tmp_path: Path) -> None:
+    assert "LoRA adapter" in bad_model(lora_path=str(tmp_path / "none.gguf")).message
+
+
+def test_users_model_path_with_a_fitting_lora_adapter(tmp_path: Path, shipped_model: Path) -> None:
+    # A user's own GGUF (here a copy of the shipped one under another name) plus an adapter.
+    own = tmp_path / "my-model.gguf"
+    own.symlink_to(shipped_model)
+    lora = write_lora(tmp_path / "my-adapter.gguf")
+    planner = Planner(PlannerConfig(n_threads=1, model_path=str(own), lora_path=str(lora)))
+    reply = planner.plan(request("Turn on the TV.", max_tokens=32))
+    assert reply.model == "my-model.gguf+my-adapter.gguf"
+    assert all(t in LIVING_ROOM or t == "person" for s in reply.steps for t in s.targets)

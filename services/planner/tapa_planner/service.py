@@ -42,9 +42,11 @@ def handler(planner: Planner):
     return handle
 
 
-def build_service(bus: BusConfig, cfg: PlannerConfig, instance: str | None = None) -> tuple[Service, Planner]:
+def build_service(
+    bus: BusConfig, cfg: PlannerConfig, instance: str | None = None, planner: Planner | None = None
+) -> tuple[Service, Planner]:
     """Load the model (TapaError bad_model if it cannot), warm the prompt prefix, declare the queryable."""
-    planner = Planner(cfg)
+    planner = planner or Planner(cfg)
     log.info("planner: prompt prefix of %d tokens evaluated in %.2f s", len(planner.prefix_tokens), planner.warm())
     service = Service(SERVICE, bus, instance)
     # One decoding at a time per model instance; queue_size more may wait, the next gets `busy`.

@@ -1,0 +1,69 @@
+"""The planner service on a real Zenoh bus (in-process service, real router): streaming, errors, busy."""
+
+from __future__ import annotations
+
+import threading
+from collections.abc import Iterator
+
+import pytest
+from plannertest import LIVING_ROOM, request
+from tapa_planner.config import PlannerConfig
+from tapa_planner.planner import Planner
+from tapa_planner.service import build_service
+from tapa_shared import bus, keys
+from tapa_shared.config import BusConfig
+from tapa_shared.errors import ErrorCode, TapaError
+from tapa_shared.schemas import PlanReply, PlanStep, PlanStream, Progress
+from tapatest import wait_alive
+
+TIMEOUT = 120.0
+
+
+@pytest.fixture(scope="module")
+def service(bus_config: BusConfig, planner: Planner) -> Iterator[None]:
+    # queue_size=1: one request decoding, one waiting, the next one is answered busy.
+    svc, _ = build_service(bus_config, PlannerConfig(n_threads=1, queue_size=1), "test-planner", planner)
+    svc.announce()
+    yield
+    svc.close()
+
+
+def test_plan_streams_steps_then_the_reply(service, session) -> None:
+    assert "test-planner" in wait_alive(session, "planner")
+    items = list(bus.request_stream(session, keys.PLANNER_PLAN, request("Turn on the TV."), PlanStream, TIMEOUT))
+    *progress, reply = items
+    assert isinstance(reply, PlanReply) and reply.steps
+    assert all(isinstance(p, Progress) and p.stage == "step" for p in progress)
+    assert [p.done for p in progress] == list(range(1, len(reply.steps) + 1))
+    assert {p.total for p in progress} == {15}
+    assert [PlanStep(**p.data["step"]) for p in progress] == reply.steps
+    assert all(t in LIVING_ROOM or t == "person" for s in reply.steps for t in s.targets)
+
+
+def test_bad_request_gets_an_error_reply_and_the_service_goes_on(service, session) -> None:
+    with pytest.raises(TapaError) as err:
+        bus.request(session, keys.PLANNER_PLAN, request("   "), PlanReply, TIMEOUT)
+    assert err.value.code == ErrorCode.INVALID
+    with pytest.raises(TapaError) as err:
+        bus.request(session, keys.PLANNER_PLAN, request("Turn on the TV.", []), PlanReply, TIMEOUT)
+    assert err.value.code == ErrorCode.INVALID
+    assert bus.request(session, keys.PLANNER_PLAN, request("Turn on the TV.", max_tokens=32), PlanReply, TIMEOUT)
+
+
+def test_full_queue_answers_busy(service, session) -> None:
+    results: list[object] = [None] * 4
+
+    def ask(n: int) -> None:
+        try:
+            results[n] = bus.request(session, keys.PLANNER_PLAN, request("Turn on the TV."), PlanReply, TIMEOUT)
+        except TapaError as exc:
+            results[n] = exc
+
+    threads = [threading.Thread(target=ask, args=(n,)) for n in range(len(results))]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join(TIMEOUT)
+    busy = [r for r in results if isinstance(r, TapaError)]
+    assert busy and all(r.code == ErrorCode.BUSY for r in busy), results
+    assert any(isinstance(r, PlanReply) for r in results)

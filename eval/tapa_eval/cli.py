@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import logging
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -73,6 +74,12 @@ class _DefaultToRun(click.Group):
         if args and args[0].startswith("-") and args[0] not in ("-h", "--help"):
             args = ["run", *args]
         return super().parse_args(ctx, args)
+
+
+def _logging(verbose: bool) -> None:
+    setup_logging(verbose)
+    if not verbose:  # one line per HTTP request would bury the progress bar
+        logging.getLogger("httpx").setLevel(logging.WARNING)
 
 
 def _configs(path: str | None) -> tuple[BusConfig, EvalConfig]:
@@ -229,7 +236,7 @@ def run_cmd(
     openai_url, openai_model, openai_api, verbose,
 ) -> None:  # fmt: skip
     """Run one configuration: plan every task, judge it, summarise (Table 1 layout)."""
-    setup_logging(verbose)
+    _logging(verbose)
     bus_cfg, cfg = _eval_config(config_path, openai_url, openai_model, openai_api)
     source = _source(objects, seed)
     tasks, problems = _load(tasks_path, strict, limit)
@@ -267,7 +274,7 @@ def compare_cmd(
 ) -> None:
     """Run the paper's comparisons (ground truth, grammar off, each exploration strategy, no list,
     an OpenAI-compatible model) and write one combined Table-1-style report."""
-    setup_logging(verbose)
+    _logging(verbose)
     bus_cfg, cfg = _eval_config(config_path, openai_url, openai_model, openai_api)
     names = [c.strip() for c in configs.split(",") if c.strip()]
     if cfg.openai_url and "openai" not in names and configs == ",".join(DEFAULT_COMPARE):

@@ -6,6 +6,7 @@ from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
+
 from tapa_shared import bus
 from tapa_shared.config import BusConfig, RouterConfig
 from tapatest import Processes, free_port

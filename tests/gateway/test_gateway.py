@@ -10,6 +10,7 @@ import time
 import httpx
 import pytest
 import zenoh
+
 from tapa_shared import bus, codec, keys
 from tapa_shared.config import BusConfig
 from tapa_shared.errors import ErrorCode, TapaError

@@ -8,6 +8,7 @@ import subprocess
 import httpx
 import pytest
 from openapi_spec_validator import validate
+
 from tapa_shared import bus
 from tapa_shared.config import BusConfig
 from tapatest import ARTIFACTS, VENV_BIN, Stack

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import pytest
+
 from tapa_shared import bus, keys, schemas
 from tapa_shared.config import BusConfig, RouterConfig
 from tapa_shared.errors import TapaError

@@ -9,6 +9,7 @@ import time
 
 import pytest
 import zenoh
+
 from tapa_shared import bus, codec, keys, schemas
 from tapa_shared.config import BusConfig, RouterConfig
 from tapa_shared.errors import ErrorCode, TapaError

@@ -6,6 +6,7 @@ import msgspec
 import pytest
 from hypothesis import given
 from hypothesis import strategies as st
+
 from tapa_shared import codec, schemas
 from tapa_shared.errors import ErrorCode, TapaError
 

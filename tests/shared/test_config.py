@@ -1,6 +1,7 @@
 from __future__ import annotations
 
 import pytest
+
 from tapa_shared.config import BusConfig, ConfigError, load
 
 

@@ -2,6 +2,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+
 from tapa_shared import images
 from tapa_shared.errors import ErrorCode, TapaError
 

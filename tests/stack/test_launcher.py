@@ -7,6 +7,7 @@ import os
 import subprocess
 
 import psutil
+
 from tapatest import VENV_BIN, bus_env, free_port
 
 TAPA = str(VENV_BIN / "tapa")
@@ -14,8 +15,14 @@ TAPA = str(VENV_BIN / "tapa")
 
 def _env(tmp_path, **extra) -> dict[str, str]:
     endpoint = f"tcp/127.0.0.1:{free_port()}"
-    return bus_env(endpoint, TAPA_ROUTER_LISTEN=endpoint, TAPA_GATEWAY_HTTP_PORT=str(free_port()),
-                   TAPA_GATEWAY_DB_PATH=str(tmp_path / "gw.sqlite3"), TAPA_RUN_DIR=str(tmp_path / "run"), **extra)
+    return bus_env(
+        endpoint,
+        TAPA_ROUTER_LISTEN=endpoint,
+        TAPA_GATEWAY_HTTP_PORT=str(free_port()),
+        TAPA_GATEWAY_DB_PATH=str(tmp_path / "gw.sqlite3"),
+        TAPA_RUN_DIR=str(tmp_path / "run"),
+        **extra,
+    )
 
 
 def _tapa(args: list[str], env: dict[str, str], timeout: float = 300) -> subprocess.CompletedProcess:

@@ -7,12 +7,21 @@ import time
 
 import psutil
 import pytest
-from tapatest import Stack, wait_alive, wait_until
 
 from tapa_shared import bus, keys
 from tapa_shared.config import BusConfig
 from tapa_shared.plans import PERSON
-from tapa_shared.schemas import GatewayPlanReply, GatewayPlanRequest, PlanOptions, Progress, ScenesReply, ScenesRequest
+from tapa_shared.schemas import (
+    GatewayPlanReply,
+    GatewayPlanRequest,
+    PlanOptions,
+    Progress,
+    SceneObjectsReply,
+    SceneObjectsRequest,
+    ScenesReply,
+    ScenesRequest,
+)
+from tapatest import Stack, wait_alive, wait_until
 
 
 @pytest.fixture(scope="module")
@@ -32,10 +41,10 @@ def client(stack):
 
 def test_plan_for_a_scene_names_only_listed_objects(client):
     progress: list[Progress] = []
-    request = GatewayPlanRequest(instruction="I want to watch TV", scene="FloorPlan201",
-                                 options=PlanOptions(seed=3, max_tokens=256))
-    reply = bus.request(client, keys.GATEWAY_PLAN, request, GatewayPlanReply, timeout=600,
-                        on_progress=progress.append)
+    request = GatewayPlanRequest(
+        instruction="I want to watch TV", scene="FloorPlan201", options=PlanOptions(seed=3, max_tokens=256)
+    )
+    reply = bus.request(client, keys.GATEWAY_PLAN, request, GatewayPlanReply, timeout=600, on_progress=progress.append)
     assert reply.objects, "exploration found no objects"
     assert reply.explore is not None and reply.explore.n_images > 0
     assert 1 <= len(reply.plan.steps) <= 15
@@ -43,14 +52,16 @@ def test_plan_for_a_scene_names_only_listed_objects(client):
     for step in reply.plan.steps:
         assert step.targets and set(step.targets) <= allowed, step
     assert {"exploring", "planning"} <= {p.stage for p in progress}
+    stored = bus.request(client, keys.scene_objects("FloorPlan201"), SceneObjectsRequest(), SceneObjectsReply)
+    assert stored.objects == reply.objects and stored.strategy == "blockwise"
 
 
 def test_second_plan_reuses_the_stored_object_list(client):
     progress: list[Progress] = []
-    request = GatewayPlanRequest(instruction="Turn off the TV", scene="FloorPlan201",
-                                 options=PlanOptions(max_tokens=128))
-    reply = bus.request(client, keys.GATEWAY_PLAN, request, GatewayPlanReply, timeout=300,
-                        on_progress=progress.append)
+    request = GatewayPlanRequest(
+        instruction="Turn off the TV", scene="FloorPlan201", options=PlanOptions(max_tokens=128)
+    )
+    reply = bus.request(client, keys.GATEWAY_PLAN, request, GatewayPlanReply, timeout=300, on_progress=progress.append)
     assert reply.explore is None and "exploring" not in {p.stage for p in progress}
     assert "objects" in {p.stage for p in progress}
 

@@ -20,7 +20,7 @@ from tapatest import VENV_BIN, bus_env, wait_alive, wait_until
 
 def _start(processes, router_endpoint, name: str, backend: str = "exact"):
     env = bus_env(router_endpoint, TAPA_DETECTOR_EMBEDDING="false")
-    processes.start(name, [str(VENV_BIN / "tapa-detector"), "serve", "--backend", backend, "--instance", name], env)
+    processes.start(name, [str(VENV_BIN / "tapa-detector"), "serve", "--backend", backend, "--id", name], env)
 
 
 def _code(call) -> str:

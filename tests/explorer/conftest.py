@@ -13,8 +13,8 @@ def stack(router_endpoint, bus_config, tmp_path_factory):
     env = bus_env(router_endpoint, TAPA_DETECTOR_EMBEDDING="false", TAPA_SIM_LRU_SIZE="4")
     procs.start("sim", [str(VENV_BIN / "tapa-sim"), "serve", "--id", "explorer-test"], env)
     for name in ("xd1", "xd2"):
-        procs.start(name, [str(VENV_BIN / "tapa-detector"), "serve", "--instance", name], env)
-    procs.start("explorer", [str(VENV_BIN / "tapa-explorer"), "serve", "--instance", "xt"], env)
+        procs.start(name, [str(VENV_BIN / "tapa-detector"), "serve", "--id", name], env)
+    procs.start("explorer", [str(VENV_BIN / "tapa-explorer"), "serve", "--id", "xt"], env)
     session = bus.open_session(bus_config, "explorer-tests")
     try:
         wait_alive(session, "sim", timeout=60)

@@ -34,7 +34,7 @@ def main() -> None:
 @click.option("--config", "config_path", type=click.Path(dir_okay=False), help="TOML config ([detector], [bus]).")
 @click.option("--backend", type=click.Choice(BACKENDS), help="exact/noisy read the sim's masks (default exact).")
 @click.option("--model-dir", type=click.Path(file_okay=False), help="Local transformers model (model backends).")
-@click.option("--instance", help="Replica id used in its key and liveliness token (default <host>-<pid>).")
+@click.option("--id", "instance", help="Replica id used in its key and liveliness token (default <host>-<pid>).")
 @click.option("-v", "--verbose", is_flag=True, help="Debug logging.")
 def serve(config_path, backend, model_dir, instance, verbose) -> None:
     """Serve tapa/detector/<instance>/detect until SIGTERM; scale by starting more replicas."""

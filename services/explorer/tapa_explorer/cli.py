@@ -29,7 +29,7 @@ def main() -> None:
 
 @main.command()
 @click.option("--config", "config_path", type=click.Path(dir_okay=False), help="TOML config ([explorer], [bus]).")
-@click.option("--instance", help="Id in the liveliness token (default <host>-<pid>).")
+@click.option("--id", "instance", help="Id in the liveliness token (default <host>-<pid>).")
 @click.option("-v", "--verbose", is_flag=True, help="Debug logging.")
 def serve(config_path, instance, verbose) -> None:
     """Serve tapa/explorer/explore until SIGTERM (needs the sim and at least one detector)."""

@@ -13,6 +13,7 @@ import sys
 from pathlib import Path
 
 import click
+
 from tapa_shared.config import ConfigError
 
 from . import augment, scenes

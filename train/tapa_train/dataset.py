@@ -16,6 +16,7 @@ from collections.abc import Iterable, Iterator
 from pathlib import Path
 
 import msgspec
+
 from tapa_shared.schemas import PlanStep
 
 

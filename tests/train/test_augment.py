@@ -1,0 +1,54 @@
+"""Scene expansion: seeded, room-type-consistent, and blind to the validation and test floor plans."""
+
+import pytest
+
+from tapa_train import augment, scenes
+
+
+@pytest.fixture(scope="module")
+def lists():
+    return list(augment.expand(800, seed=0))
+
+
+def test_training_split_is_the_papers_80_floor_plans():
+    train = scenes.scenes("train")
+    numbers = sorted(int(s.scene.removeprefix("FloorPlan")) for s in train)
+    assert numbers == [*range(1, 21), *range(201, 221), *range(301, 321), *range(401, 421)]
+    assert {scenes.split_of(s.scene) for s in train} == {"train"}
+    assert scenes.split_of("FloorPlan21") == "val" and scenes.split_of("FloorPlan430") == "test"
+    with pytest.raises(ValueError):
+        scenes.split_of("FloorPlan31")
+
+
+def test_seeded(lists):
+    assert list(augment.expand(800, seed=0)) == lists
+    other = list(augment.expand(800, seed=1))
+    assert other != lists
+    # variant 0 is the floor plan itself whatever the seed
+    assert [x for x in other if x.key.endswith("/v000")] == [x for x in lists if x.key.endswith("/v000")]
+
+
+def test_variants_differ_and_keys_are_unique(lists):
+    assert len({x.key for x in lists}) == len(lists)
+    assert len({x.objects for x in lists}) > 0.95 * len(lists)
+
+
+def test_respects_room_types(lists):
+    train = scenes.scenes("train")
+    by_scene = {s.scene: s for s in train}
+    pools = augment.room_pools(train)
+    for lst in lists:
+        allowed = scenes.placement_allowed(lst.room)
+        base = set(by_scene[lst.scene].objects)
+        assert lst.room == by_scene[lst.scene].room
+        for t in set(lst.objects) - base:  # every swapped-in type is placeable in this room type
+            assert allowed.get(t) and t in pools[lst.room], (lst.key, t)
+    kitchens = [x for x in lists if x.room == "Kitchen"]
+    assert kitchens and not any("Toilet" in x.objects or "Bed" in x.objects for x in kitchens)
+
+
+def test_never_uses_validation_or_test_floor_plans(lists):
+    assert {scenes.split_of(x.scene) for x in lists} == {"train"}
+    train_types = {(s.room, t) for s in scenes.scenes("train") for t in s.objects}
+    for lst in lists:  # nothing can come from a held-out plan: every type was seen in training plans
+        assert all((lst.room, t) in train_types for t in lst.objects), lst.key

@@ -1,0 +1,105 @@
+"""A tiny real LoRA run on the shipped SmolLM2: the loss goes down, a killed run resumes from its
+last checkpoint, the adapter exports to GGUF with its training metadata and llama.cpp runs it."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+
+import pytest
+
+from tapa_shared.prompts import plan_prompt
+from tapa_train import augment, base, dataset, expert, export, tune
+from tapatest import wait_until
+
+
+@pytest.fixture(scope="module")
+def tiny_dataset(tmp_path_factory):
+    lists = list(augment.expand(160, seed=0))
+    short = [s for s in expert.generate(lists, per_list=2, seed=0) if len(s.steps) <= 2 and len(s.objects) <= 30]
+    path = tmp_path_factory.mktemp("data") / "tiny.jsonl"
+    dataset.write(path, short[:10])
+    return path
+
+
+def tiny_config(data, out, **kw) -> tune.TuneConfig:
+    values = dict(dataset=str(data), out=str(out), max_samples=10, max_length=192, batch_size=4, lr=3e-3,
+                  warmup_steps=1, max_steps=6, epochs=100.0, lora_r=4, lora_alpha=8, val_fraction=0.2,
+                  eval_every=3, save_every=2, pad_multiple=192, progress=False)  # fmt: skip
+    values.update(kw)
+    return tune.TuneConfig(**values)
+
+
+@pytest.fixture(scope="module")
+def trained(tiny_dataset, tmp_path_factory):
+    """Run 1 is SIGKILLed after its first checkpoint; run 2 (same command) resumes and finishes."""
+    out = tmp_path_factory.mktemp("run")
+    cfg = tiny_config(tiny_dataset, out)
+    code = (
+        "import sys, json; from tapa_train import tune; "
+        f"tune.train(tune.TuneConfig(**json.loads({json.dumps(json.dumps(vars(cfg)))})))"
+    )
+    proc = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    try:
+        assert wait_until(lambda: tune.latest_checkpoint(out) is not None or proc.poll() is not None, timeout=240)
+        assert proc.poll() is None, proc.stderr.read().decode()[-2000:]
+        os.kill(proc.pid, signal.SIGKILL)
+    finally:
+        proc.wait()
+    killed_at = json.loads((tune.latest_checkpoint(out) / "state.json").read_text())["state"]["step"]
+    assert 2 <= killed_at < cfg.max_steps
+    summary = tune.train(cfg)
+    return cfg, summary, killed_at
+
+
+def test_loss_goes_down_and_run_resumes(trained):
+    cfg, summary, killed_at = trained
+    assert summary["state"]["step"] == cfg.max_steps
+    history = tune.history(cfg.out)
+    assert [r["step"] for r in history] == list(range(1, cfg.max_steps + 1))
+    assert history[-1]["loss"] < history[0]["loss"]
+    vals = [r["val_loss"] for r in history if "val_loss" in r]
+    assert vals and summary["state"]["best_val"] == min(vals)
+    assert summary["data"]["train"] + summary["data"]["val"] <= 10
+
+
+def test_export_lora_gguf_and_llama_cpp_runs_it(trained, tmp_path):
+    import llama_cpp
+
+    cfg, summary, _ = trained
+    path = export.export_lora(summary["adapter"], tmp_path / "lora.gguf")
+    meta = export.read_metadata(path)
+    assert meta["tapa.dataset_sha256"] == dataset.file_hash(cfg.dataset)
+    assert meta["tapa.steps"] == str(cfg.max_steps) and meta["tapa.base_model"] == base.SHIPPED_FILE
+    card = json.loads(path.with_suffix(".json").read_text())
+    assert card["kind"] == "lora" and card["training"]["steps"] == cfg.max_steps
+    llm = llama_cpp.Llama(model_path=str(base.shipped_gguf()), lora_path=str(path), n_ctx=512, seed=0, verbose=False)
+    try:
+        text = llm(plan_prompt("Turn on the light.", ["LightSwitch", "Sofa"]), max_tokens=24, temperature=0.0)
+        assert text["choices"][0]["text"].strip()
+    finally:
+        llm.close()
+
+
+def test_base_model_transformers_cannot_load_names_the_architecture(tmp_path):
+    import gguf
+    import numpy as np
+
+    path = tmp_path / "odd.gguf"
+    writer = gguf.GGUFWriter(str(path), "mamba9000")
+    writer.add_tensor("x", np.zeros(4, dtype=np.float32))
+    writer.write_header_to_file()
+    writer.write_kv_data_to_file()
+    writer.write_tensors_to_file()
+    writer.close()
+    with pytest.raises(base.BaseModelError, match="architecture 'mamba9000'"):
+        base.load(path)
+
+
+def test_resume_refuses_a_different_dataset(trained, tmp_path):
+    cfg, _, _ = trained
+    other = tmp_path / "other.jsonl"
+    other.write_bytes(open(cfg.dataset, "rb").read().replace(b'"source":"expert"', b'"source":"expert2"', 1))
+    with pytest.raises(tune.TuneError, match="another dataset"):
+        tune.train(tiny_config(other, cfg.out))

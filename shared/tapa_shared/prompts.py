@@ -1,32 +1,44 @@
-"""The planner's prompt: one template shared by the planner (inference) and the tuner (training).
+"""The planner's Alpaca prompt without few-shot examples: what a tuned planner model sees.
 
-Alpaca style, as the TaPA paper writes it (``Instruction: X_q. Input: X_l. Response: X_a``): the
-instruction, then the scene's object list in natural words, then the plan in the format of
-``plans.py``. A model tuned on this text must be prompted with exactly this text, so both sides
-build it here; changing it means retraining, hence ``PROMPT_VERSION``.
+The planner service owns its prompt (services/planner/tapa_planner/prompt.py, style "alpaca");
+this module reproduces, text for text, the form it takes with ``few_shot = 0`` so that the
+tuner (train/) can train on exactly what the planner will send without importing the service.
+The prompt is two segments tokenized apart, as the planner does: the constant prefix (header
+and rules) and the request (instruction and object list). Changing either means retraining,
+hence ``PROMPT_VERSION``; tests/train checks that both sides still agree.
 """
 
 from __future__ import annotations
 
 from collections.abc import Sequence
 
-from .plans import natural_name
+from .plans import render_objects
+from .schemas import ATOMIC_ACTIONS
 
-PROMPT_VERSION = 1
+PROMPT_VERSION = 2
 
-HEADER = (
-    "Below is an instruction that describes a task for a household robot, paired with an input that lists "
-    "the objects in the room. Write a step-by-step plan using only the listed objects and the actions "
-    "Grasp, Release, Lift, Place, Rotate, Push, Pull, Align, Press, Pour, Move."
+ALPACA_HEADER = (
+    "Below is an instruction that describes a task, paired with an input that provides further context. "
+    "Write a response that appropriately completes the request.\n\n"
+)
+RULES = (
+    "The response is a plan for a household robot, one step per line: "
+    "'Step N. <action> ... (Target: <objects>)', then 'Done'. Each step starts with one of the actions "
+    f"{', '.join(ATOMIC_ACTIONS)}; its targets are objects from the input, or person."
 )
 
 
-def format_objects(objects: Sequence[str]) -> str:
-    """``["CounterTop", "Mug"]`` -> ``"counter top, mug"`` (order kept, duplicates dropped)."""
-    return ", ".join(dict.fromkeys(natural_name(o) for o in objects))
+def one_line(text: str) -> str:
+    """An instruction as one line: the prompt's structure is line based."""
+    return " ".join(text.split())
+
+
+def prompt_segments(instruction: str, objects: Sequence[str]) -> tuple[str, str]:
+    """(constant prefix, request): tokenize each on its own and concatenate, as the planner does."""
+    request = f"### Instruction:\n{one_line(instruction)}\n\n### Input:\n{render_objects(objects)}\n\n### Response:\n"
+    return ALPACA_HEADER + RULES + "\n\n", request
 
 
 def plan_prompt(instruction: str, objects: Sequence[str]) -> str:
-    """Everything the model sees before it writes the plan; the response follows directly."""
-    objects_text = format_objects(objects)
-    return f"{HEADER}\n\n### Instruction:\n{instruction.strip()}\n\n### Input:\n{objects_text}\n\n### Response:\n"
+    """The whole prompt as one string; the response follows directly."""
+    return "".join(prompt_segments(instruction, objects))

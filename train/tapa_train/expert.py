@@ -15,8 +15,7 @@ import random
 import string
 from collections.abc import Iterable, Iterator
 
-from tapa_shared.plans import format_plan, natural_name
-from tapa_shared.prompts import format_objects
+from tapa_shared.plans import format_plan, natural_name, render_objects
 from tapa_shared.schemas import PlanStep
 
 from .augment import ObjectList
@@ -93,7 +92,7 @@ def make_sample(lst: ObjectList, name: str, instruction: str, builders: list[Pla
     return Sample(
         key=f"{lst.key}/{name}",
         instruction=instruction,
-        input=format_objects(lst.objects),
+        input=render_objects(lst.objects),
         output=format_plan(steps),
         scene=lst.scene,
         room=lst.room,

@@ -21,8 +21,7 @@ import time
 from collections.abc import Iterable
 from pathlib import Path
 
-from tapa_shared.plans import parse_plan
-from tapa_shared.prompts import format_objects
+from tapa_shared.plans import parse_plan, render_objects
 from tapa_shared.schemas import ATOMIC_ACTIONS
 
 from .augment import ObjectList
@@ -86,7 +85,7 @@ class TeacherConfig:
 
 def messages(lst: ObjectList) -> list[dict]:
     """System rules, the few-shot samples as earlier turns, then the request for this list."""
-    room, objects = ROOM_WORDS[lst.room], format_objects(lst.objects)
+    room, objects = ROOM_WORDS[lst.room], render_objects(lst.objects)
     msgs = [{"role": "system", "content": SYSTEM_PROMPT.format(room=room, objects=objects)}]
     for shot_objects, shot_room, instruction, plan in FEW_SHOT:
         shot = USER_PROMPT.format(room=ROOM_WORDS[shot_room], objects=", ".join(shot_objects))
@@ -122,7 +121,7 @@ def parse_reply(text: str, lst: ObjectList, key: str, source: str) -> Sample | N
     return Sample(
         key=key,
         instruction=match.group(1).strip().strip('"'),
-        input=format_objects(lst.objects),
+        input=render_objects(lst.objects),
         output="\n".join([*lines, "Done"]),
         scene=lst.scene,
         room=lst.room,

@@ -21,7 +21,7 @@ import sys
 import time
 from pathlib import Path
 
-from tapa_shared.prompts import PROMPT_VERSION, plan_prompt
+from tapa_shared.prompts import PROMPT_VERSION, prompt_segments
 
 from . import base as base_model
 from .dataset import file_hash, read
@@ -108,8 +108,14 @@ def is_validation(key: str, fraction: float) -> bool:
 
 
 def encode(tokenizer, instruction: str, objects: list[str], output: str) -> tuple[list[int], list[int]]:
-    """Token ids of prompt + response + EOS, and labels that mask the prompt (-100)."""
-    prompt = tokenizer(plan_prompt(instruction, objects), add_special_tokens=False)["input_ids"]
+    """Token ids of prompt + response + EOS, and labels that mask the prompt (-100).
+
+    The prompt's two segments are tokenized apart, exactly as the planner tokenizes them."""
+    prompt = [
+        t
+        for seg in prompt_segments(instruction, objects)
+        for t in tokenizer(seg, add_special_tokens=False)["input_ids"]
+    ]
     response = tokenizer(output, add_special_tokens=False)["input_ids"] + [tokenizer.eos_token_id]
     return prompt + response, [-100] * len(prompt) + response
 

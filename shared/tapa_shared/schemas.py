@@ -211,13 +211,14 @@ class ExploreParams(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
     height: Pixels = 240
     max_k: Annotated[int, Meta(ge=1, le=64)] = 12
     seed: Seed = 0
-    # Evidence fusion: "evidence" keeps a label seen in >= max(min_views, min_support * images) views
-    # (or once with score >= confident_score); "union" keeps every label detected once (the paper).
+    # Evidence fusion (explorer fusion.py): "evidence" keeps a label whose place in the room was seen in
+    # >= max(min_views, min_support * images) views (or once with score >= confident_score);
+    # "union" keeps every label detected once (the paper's list).
     fusion: Literal["evidence", "union"] = "evidence"
     min_views: Annotated[int, Meta(ge=1, le=1000)] = 2
-    min_support: Annotated[float, Meta(ge=0.0, le=1.0)] = 0.01
+    min_support: Annotated[float, Meta(ge=0.0, le=1.0)] = 0.02
     min_score: Annotated[float, Meta(ge=0.0, le=1.0)] = 0.3
-    confident_score: Annotated[float, Meta(ge=0.0, le=1.0)] = 0.9
+    confident_score: Annotated[float, Meta(ge=0.0, le=1.0)] = 0.7
 
 
 class ExploreRequest(Message):
@@ -233,6 +234,7 @@ class ObjectEvidence(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
     mean_score: float = 0.0
     points: int = 0  # distinct standing points it was seen from
     raw_labels: list[str] = []  # backend labels that were mapped onto this name
+    positions: list[tuple[float, float, float]] = []  # where it was seen (x, y, z), one per place, with depth
 
 
 class ViewRecord(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):

@@ -1,4 +1,4 @@
-"""Evidence fusion on synthetic views: thresholds, support that grows with images, ranking, union."""
+"""Evidence fusion on synthetic views: thresholds, support that grows with images, places, ranking, union."""
 
 from __future__ import annotations
 
@@ -36,6 +36,7 @@ def test_required_views_grow_with_the_number_of_images():
     params = ExploreParams(min_views=2, min_support=0.01)
     assert required_views(params, 24) == 2
     assert required_views(params, 800) == 8
+    assert required_views(ExploreParams(), 800) == 16  # default min_support 2 %
     # A false positive seen in 5 of 800 views is dropped; a real object seen in 40 is kept.
     views = [View(i, i // 6, [_det("Mug")] if i < 40 else []) for i in range(800)]
     for i in range(5):
@@ -49,3 +50,36 @@ def test_ranking_is_by_evidence_never_random():
     objects, _ = fuse(views, ExploreParams())
     assert [o.name for o in objects] == ["C", "A", "B"]  # views first, then best score
     assert msgspec.to_builtins(fuse(views, ExploreParams())[0]) == msgspec.to_builtins(objects)
+
+
+def _located(n_views: int, plan) -> list[View]:
+    """Views whose detections carry room positions: ``plan(i) -> [(label, score, (x, y, z))]``."""
+    views = []
+    for i in range(n_views):
+        found = plan(i)
+        views.append(View(i, i // 6, [_det(lab, sc) for lab, sc, _ in found], [loc for _, _, loc in found]))
+    return views
+
+
+def test_label_flicker_at_one_place_is_undone():
+    # A mug at (1, 0.9, 1) seen in 40 views, called "Cup" in 4 others (never together with Mug).
+    views = _located(44, lambda i: [("Mug" if i < 40 else "Cup", 0.65, (1.0 + 0.01 * (i % 5), 0.9, 1.0))])
+    objects, union = fuse(views, ExploreParams(min_support=0.0))
+    assert [o.name for o in objects] == ["Mug"] and union == ["Cup", "Mug"]
+    assert objects[0].positions and abs(objects[0].positions[0][0] - 1.02) < 0.05
+
+
+def test_distinct_objects_at_one_place_both_stay():
+    # A mug on a table: seen together, so neither explains the other away.
+    table, mug = ("DiningTable", 0.9, (2.0, 0.7, 2.0)), ("Mug", 0.65, (2.1, 0.8, 2.0))
+    views = _located(30, lambda i: [table, mug] if i < 8 else [table])
+    objects, _ = fuse(views, ExploreParams())
+    assert [o.name for o in objects] == ["DiningTable", "Mug"]
+
+
+def test_scattered_sightings_of_a_label_do_not_add_up():
+    # "Vase" 6 times, each at a different place far apart: no place has the support of 2 views.
+    views = _located(300, lambda i: [("Vase", 0.5, (float(i // 50) * 2.0, 1.0, 0.0))] if i % 50 == 0 else [])
+    assert fuse(views, ExploreParams(min_support=0.0))[0] == []
+    no_depth = [View(v.index, v.point, v.detections) for v in views]
+    assert [o.name for o in fuse(no_depth, ExploreParams(min_support=0.0))[0]] == ["Vase"]  # without depth it would

@@ -17,6 +17,7 @@ from dataclasses import dataclass
 
 from tapa_shared import bus, keys
 from tapa_shared.errors import ErrorCode, TapaError
+from tapa_shared.images import from_image
 from tapa_shared.schemas import (
     DetectReply,
     DetectRequest,
@@ -36,6 +37,7 @@ from tapa_shared.schemas import (
 from . import fusion, strategies
 from .config import ExplorerConfig
 from .dispatch import ReplicaPool
+from .geometry import Point3, locate
 
 log = logging.getLogger("tapa.explorer")
 
@@ -51,9 +53,18 @@ class ViewResult:
     attempts: int
     render_s: float
     detect_s: float
+    locations: list[Point3 | None] | None = None
 
 
 OnView = Callable[[ViewResult], None]
+
+
+def locations_of(frame: FrameReply, detections, config: ExplorerConfig) -> list[Point3 | None] | None:
+    """Room position of each detection, from the frame's depth (None without depth)."""
+    if frame.depth is None:
+        return None
+    depth = from_image(frame.depth)[:, :, 0]
+    return [locate(d.box, depth, frame.pose, config.fov, config.camera_height) for d in detections]
 
 
 def frame_id(request: ExploreRequest, index: int) -> str:
@@ -69,15 +80,17 @@ class Explorer:
         self._vocabulary: dict[str, list[str]] | None = None
         self._lock = threading.Lock()
 
-    def _sim(self, key: str, message, reply_type, attempts: int = 2):
+    def _sim(self, key: str, message, reply_type, attempts: int = 3):
+        """A sim request, tried again after a short pause when nobody answered, it timed out or was busy."""
         for attempt in range(1, attempts + 1):
             try:
                 return bus.request(self.session, key, message, reply_type, timeout=self.config.sim_timeout_s)
             except TapaError as exc:
-                if exc.code not in (ErrorCode.TIMEOUT, ErrorCode.BUSY) or attempt == attempts:
+                if exc.code not in (ErrorCode.TIMEOUT, ErrorCode.BUSY, ErrorCode.UNAVAILABLE) or attempt == attempts:
                     if exc.code == ErrorCode.UNAVAILABLE:
                         exc.message = f"the simulator does not answer ({exc.message}): start it with 'tapa-sim serve'"
                     raise
+                time.sleep(0.2 * attempt)
 
     def vocabulary(self, room: str) -> list[str]:
         with self._lock:
@@ -122,7 +135,7 @@ class Explorer:
                     width=params.width,
                     height=params.height,
                     fov=self.config.fov,
-                    include=["rgb", "mask"],
+                    include=["rgb", "mask", "depth"] if self.config.depth else ["rgb", "mask"],
                     encoding=self.config.encoding,
                 ),
                 FrameReply,
@@ -142,7 +155,10 @@ class Explorer:
                 )
             )
             t2 = time.perf_counter()
-            return ViewResult(index, point, pose, frame, done.reply, done.replica, done.attempts, t1 - t0, t2 - t1)
+            where = locations_of(frame, done.reply.detections, self.config)
+            return ViewResult(
+                index, point, pose, frame, done.reply, done.replica, done.attempts, t1 - t0, t2 - t1, where
+            )
 
         results: dict[str, ViewResult] = {}
         with ThreadPoolExecutor(max_workers=max(1, self.config.frame_workers), thread_name_prefix="view") as workers:
@@ -175,7 +191,8 @@ class Explorer:
                 raise
         viewed = time.perf_counter()
         ordered = sorted(results.values(), key=lambda v: v.index)
-        objects, union = fusion.fuse([fusion.View(v.index, v.point, v.detect.detections) for v in ordered], params)
+        fused = [fusion.View(v.index, v.point, v.detect.detections, v.locations) for v in ordered]
+        objects, union = fusion.fuse(fused, params)
         finished = time.perf_counter()
         return ExploreReply(
             scene=reach.scene,

@@ -18,11 +18,12 @@ from pathlib import Path
 
 import click
 import msgspec
+from tqdm import tqdm
+
 from tapa_shared.bus import setup_logging
 from tapa_shared.config import BusConfig, ConfigError, load
 from tapa_shared.errors import TapaError
 from tapa_shared.schemas import PlanOptions
-from tqdm import tqdm
 
 from . import report
 from .judge import judge as judge_plan

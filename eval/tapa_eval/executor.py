@@ -317,7 +317,14 @@ def _grasp(w: World, objs: list[Resolution], to_person: bool, text: str, chosen:
         raise Violation("Grasp names nothing to grasp")
     picked: list[Thing] = []
     for r in objs:
-        thing = w.pick(r, lambda t: t.info.pickupable and not w.held(t) and t not in picked)
+        primary = w.present(r.types)[0]
+
+        def free(t: Thing) -> bool:
+            return t.info.pickupable and not w.held(t) and t not in picked
+
+        # A free object of the named type; else one already in hand (grasping it again changes
+        # nothing); only then a synonym ("bowl" while holding the bowl is not the plate).
+        thing = w.pick(r, lambda t, typ=primary: t.type == typ and free(t), w.held, free)
         chosen.append(thing)
         if not thing.info.pickupable:
             raise Violation(f"{thing.type} cannot be picked up")

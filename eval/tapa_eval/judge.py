@@ -13,6 +13,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 import msgspec
+
 from tapa_shared.plans import parse_plan
 from tapa_shared.schemas import ObjectInfo, PlanStep
 

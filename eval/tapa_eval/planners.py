@@ -14,6 +14,7 @@ from pathlib import Path
 from typing import Protocol
 
 import httpx
+
 from tapa_shared.errors import ErrorCode, TapaError
 from tapa_shared.plans import format_plan, natural_name
 from tapa_shared.schemas import ATOMIC_ACTIONS, PlanOptions, PlanStep

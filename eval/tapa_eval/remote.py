@@ -11,6 +11,7 @@ import logging
 from collections.abc import Callable
 
 import msgspec
+
 from tapa_shared import bus, keys
 from tapa_shared.config import BusConfig
 from tapa_shared.schemas import (

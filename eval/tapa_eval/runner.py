@@ -17,6 +17,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import msgspec
+
 from tapa_shared.errors import ErrorCode, TapaError
 from tapa_shared.schemas import ExploreParams, TruthReply
 

@@ -23,6 +23,7 @@ from pathlib import Path
 from typing import Any
 
 import msgspec
+
 from tapa_shared.plans import natural_name
 from tapa_shared.schemas import ATOMIC_ACTIONS, PlanStep
 

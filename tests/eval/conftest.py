@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import pytest
+
 from tapa_eval.remote import Remote
 from tapatest import VENV_BIN, Processes, bus_env, wait_alive
 

@@ -6,6 +6,7 @@ import json
 import subprocess
 
 import pytest
+
 from tapa_eval.tasks import load_tasks, read_references, reference_path
 from tapa_shared.plans import format_plan
 from tapatest import ROOT, VENV_BIN, bus_env

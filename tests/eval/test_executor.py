@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import pytest
 from minis import kitchen, obj
+
 from tapa_eval.aliases import resolve
 from tapa_eval.executor import World
 
@@ -234,3 +235,11 @@ def test_initial_state_and_negative_goals():
     assert world.holds("on", [("StoveKnob",)]) and not world.holds("off", [("StoveKnob",)])
     assert world.holds("open", [("Fridge",)]) and world.holds("placed", [("Apple",), ("Fridge",)])
     assert not world.holds("on", [("Television",)]) and not world.holds("off", [("Television",)])  # absent
+
+
+def test_grasping_what_is_held_changes_nothing():
+    world = World([*kitchen(), obj("Bowl", "PR", on="CounterTop|0")])
+    act(world, "Grasp", "plate")
+    act(world, "Grasp", "apple")
+    assert act(world, "Grasp", "plate").status == "ok"  # "plate" also means Bowl, but the plate is in hand
+    assert sorted(world.hands) == ["Apple|0", "Plate|0"]

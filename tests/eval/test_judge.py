@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import pytest
 from minis import kitchen, obj
+
 from tapa_eval.aliases import ALIASES, KNOWN_TYPES, resolve
 from tapa_eval.judge import judge
 from tapa_eval.tasks import Task
@@ -130,3 +131,15 @@ def test_structured_steps_and_their_text_are_judged_alike():
 def test_an_error_is_a_failed_task_with_its_reason():
     verdict = judge(COFFEE, "", kitchen(), error="timeout: planner did not answer")
     assert not verdict.success and verdict.error.startswith("timeout")
+
+
+def test_readme_documents_every_alias_and_action():
+    from tapa_shared.schemas import ATOMIC_ACTIONS
+    from tapatest import ROOT
+
+    readme = (ROOT / "eval" / "README.md").read_text()
+    table = {line for line in readme.splitlines() if line.startswith("| ")}
+    documented = {name.strip() for line in table for name in line.split("|")[2].split(",")} if table else set()
+    assert set(ALIASES) <= documented, set(ALIASES) - documented
+    for action in ATOMIC_ACTIONS:
+        assert any(line.startswith(f"| {action}(") for line in table), action

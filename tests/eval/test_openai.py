@@ -12,6 +12,7 @@ from pathlib import Path
 
 import httpx
 import pytest
+
 from tapa_eval.judge import judge
 from tapa_eval.planners import OpenAIPlanner
 from tapa_eval.tasks import load_tasks

@@ -4,6 +4,7 @@ the validation set and its reference plans, the paper's own example plans, task 
 from __future__ import annotations
 
 import pytest
+
 from tapa_eval.executor import World
 from tapa_eval.judge import judge
 from tapa_eval.runner import prepare

@@ -1,0 +1,65 @@
+"""The benchmark driving the real planner service (llama.cpp with the shipped SmolLM2) over the bus:
+a seeded run reproduces exactly, and `compare` runs the paper's configurations in one command."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+
+import pytest
+
+from tapa_shared import bus
+from tapatest import ROOT, VENV_BIN, Processes, bus_env, wait_alive
+
+VALIDATION = ROOT / "eval" / "tasks" / "validation.jsonl"
+
+
+@pytest.fixture(scope="module")
+def planner(sim, router_endpoint, bus_config, tmp_path_factory):
+    procs = Processes(tmp_path_factory.mktemp("eval-planner"))
+    # One thread: llama.cpp's spinning worker threads crawl when other tests share the two cores.
+    env = bus_env(router_endpoint, TAPA_PLANNER_N_THREADS="1")
+    procs.start("planner", [str(VENV_BIN / "tapa-planner"), "serve", "--id", "eval-test"], env)
+    session = bus.open_session(bus_config, "eval-planner-test")
+    try:
+        wait_alive(session, "planner", timeout=120)
+        yield router_endpoint
+    finally:
+        session.close()
+        procs.stop_all()
+
+
+def cli(endpoint: str, *args: str) -> subprocess.CompletedProcess:
+    return subprocess.run(
+        [str(VENV_BIN / "tapa-eval"), *args], env=bus_env(endpoint), capture_output=True, text=True, timeout=400
+    )
+
+
+def test_a_seeded_run_with_the_real_planner_reproduces(planner, tmp_path):
+    runs = []
+    for name in ("a", "b"):
+        out = cli(
+            planner, "run", "--tasks", str(VALIDATION), "--limit", "2", "--seed", "3", "--out", str(tmp_path / name)
+        )
+        assert out.returncode == 0, out.stderr
+        runs.append(tmp_path / name)
+    a, b = runs
+    assert (a / "report.md").read_bytes() == (b / "report.md").read_bytes()
+    assert (a / "report.png").read_bytes() == (b / "report.png").read_bytes()
+    ra, rb = (json.loads((d / "results.json").read_text()) for d in runs)
+    assert ra["timings"]["stages"]["plan"]["median"] > 0
+    ra.pop("timings"), rb.pop("timings")
+    assert ra == rb
+    assert ra["run"]["planner"] == "planner (grammar)" and all(t["plan_length"] > 0 for t in ra["tasks"])
+
+
+def test_compare_grammar_off_and_no_object_list(planner, tmp_path):
+    args = ["compare", "--tasks", str(VALIDATION), "--limit", "1", "--configs", "truth-nogrammar,none"]
+    out = cli(planner, *args, "--out", str(tmp_path), "--json")
+    assert out.returncode == 0, out.stderr
+    summaries = json.loads(out.stdout)
+    assert list(summaries) == ["truth-nogrammar", "none"]
+    table = (tmp_path / "comparison.md").read_text()
+    assert "| truth-nogrammar |" in table and "| none |" in table
+    none = json.loads((tmp_path / "none" / "results.json").read_text())
+    assert none["run"]["objects"] == "none" and none["run"]["planner"] == "planner (no grammar)"

@@ -1,0 +1,136 @@
+"""TaPA-Bench on the validation tasks: the untuned vs the tuned default planner model.
+
+Starts its own router, simulator and planner (and, for explored lists, explorer and detector)
+as real processes on a free loopback port, then runs ``tapa-eval run`` for each configuration:
+model (untuned: SmolLM2 with the planner's few-shot prompt; tuned: SmolLM2 + the shipped LoRA
+adapter, no few-shot) x grammar on/off x object list (ground truth; block-wise exploration with
+``--explore``). Prints a table and writes benchmarks/results/tuned_planner.json.
+
+    .venv/bin/python benchmarks/tuned_planner_bench.py [--explore] [--limit N]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import signal
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+BIN = Path(sys.executable).parent
+ADAPTER = ROOT / "services/planner/models/tapa-smollm2-135m-lora.gguf"
+TASKS = ROOT / "eval/tasks/validation.jsonl"
+MODELS = {
+    "untuned": {"TAPA_PLANNER_FEW_SHOT": "2"},
+    "tuned": {"TAPA_PLANNER_FEW_SHOT": "0", "TAPA_PLANNER_LORA_PATH": str(ADAPTER)},
+}
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def start(name: str, args: list[str], env: dict, logs: Path) -> subprocess.Popen:
+    log = open(logs / f"{name}.log", "wb")
+    return subprocess.Popen(args, env=env, stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
+
+
+def stop(proc: subprocess.Popen) -> None:
+    if proc.poll() is None:
+        os.killpg(proc.pid, signal.SIGTERM)
+        try:
+            proc.wait(15)
+        except subprocess.TimeoutExpired:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait()
+
+
+def wait_alive(endpoint: str, services: list[str], timeout: float = 180.0) -> None:
+    from tapa_shared import bus
+    from tapa_shared.config import BusConfig
+
+    session = bus.open_session(BusConfig(connect=[endpoint]), "bench")
+    live = bus.LiveSet(session, "tapa/alive/**")
+    try:
+        if not live.wait_for(lambda keys: all(any(f"/{s}/" in k for k in keys) for s in services), timeout):
+            raise TimeoutError(f"not alive after {timeout}s: {services} (have {sorted(live.keys())})")
+    finally:
+        live.close()
+        session.close()
+
+
+def run_eval(env: dict, objects: str, grammar: bool, out: Path, limit: int | None) -> dict:
+    args = [str(BIN / "tapa-eval"), "run", "--tasks", str(TASKS), "--objects", objects, "--planner", "bus",
+            "--grammar" if grammar else "--no-grammar", "--out", str(out), "--json"]  # fmt: skip
+    if limit:
+        args += ["--limit", str(limit)]
+    done = subprocess.run(args, env=env, capture_output=True, text=True, timeout=3600)
+    if done.returncode != 0:
+        raise RuntimeError(f"tapa-eval failed: {done.stderr[-2000:]}")
+    return json.loads(done.stdout)
+
+
+ROOMS = ("Kitchen", "LivingRoom", "Bedroom", "Bathroom")
+
+
+def row(label: str, s: dict) -> str:
+    """One Table-1 style line: success per room type (%), room average, hallucination and counterfactual shares."""
+    rooms = " ".join(f"{100 * s['per_room'].get(r, {}).get('success_rate', 0.0):6.2f}" for r in ROOMS)
+    return (
+        f"{label:<40} {rooms}  avg {100 * s['room_avg_success_rate']:6.2f}  "
+        f"halluc {100 * s['hallucination_rate']:5.1f}  counterf {100 * s['counterfactual_rate']:5.1f}"
+    )
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--explore", action="store_true", help="also the block-wise explored object lists")
+    ap.add_argument("--limit", type=int, default=None, help="only the first N tasks")
+    ap.add_argument("--models", default="untuned,tuned")
+    args = ap.parse_args()
+    work = ROOT / "artifacts" / "bench" / "tuned_planner"
+    work.mkdir(parents=True, exist_ok=True)
+    endpoint = f"tcp/127.0.0.1:{free_port()}"
+    env = dict(os.environ, TAPA_BUS_CONNECT=endpoint, TAPA_ROUTER_LISTEN=endpoint, PATH=f"{BIN}:{os.environ['PATH']}")
+    base = [start("router", [str(BIN / "tapa-router")], env, work)]
+    time.sleep(1.0)
+    base.append(start("sim", [str(BIN / "tapa-sim"), "serve"], env, work))
+    if args.explore:
+        base.append(start("explorer", [str(BIN / "tapa-explorer"), "serve"], env, work))
+        base.append(start("detector", [str(BIN / "tapa-detector"), "serve", "--id", "det1"], env, work))
+    print(f"{'configuration':<40} {'  '.join(r[:6] for r in ROOMS)}", flush=True)
+    configs = [("truth", True), ("truth", False)]
+    if args.explore:
+        configs += [("explore:blockwise", True), ("explore:blockwise", False)]
+    results: dict[str, dict] = {}
+    try:
+        for model in args.models.split(","):
+            planner = start(f"planner-{model}", [str(BIN / "tapa-planner"), "serve"], {**env, **MODELS[model]}, work)
+            try:
+                wait_alive(endpoint, ["sim", "planner", *(["explorer", "detector"] if args.explore else [])])
+                for objects, grammar in configs:
+                    label = f"{model} | {objects} | grammar {'on' if grammar else 'off'}"
+                    started = time.perf_counter()
+                    summary = run_eval(env, objects, grammar, work / label.replace(" | ", "_").replace(" ", ""),
+                                       args.limit)  # fmt: skip
+                    results[label] = {"summary": summary, "seconds": round(time.perf_counter() - started, 1)}
+                    print(row(label, summary["summary"]), flush=True)
+            finally:
+                stop(planner)
+    finally:
+        for proc in reversed(base):
+            stop(proc)
+    out = ROOT / "benchmarks" / "results" / "tuned_planner.json"
+    out.write_text(json.dumps(results, indent=2))
+    print(f"-> {out}")
+
+
+if __name__ == "__main__":
+    main()

@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import os
 import time
-from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Protocol
@@ -16,8 +15,9 @@ from typing import Protocol
 import httpx
 
 from tapa_shared.errors import ErrorCode, TapaError
-from tapa_shared.plans import format_plan, natural_name
-from tapa_shared.schemas import ATOMIC_ACTIONS, PlanOptions, PlanStep
+from tapa_shared.plans import format_plan
+from tapa_shared.prompts import prompt_segments
+from tapa_shared.schemas import PlanOptions, PlanStep
 
 from .remote import Remote
 from .tasks import Task, read_references
@@ -75,30 +75,6 @@ class FilePlanner:
 
 # --- OpenAI-compatible HTTP endpoints (the paper's GPT-3.5 row) ---------------------------------
 
-SYSTEM_PROMPT = (
-    "You are the task planner of a household robot. Write a step-by-step plan for the instruction, "
-    "using only the objects listed as input. Every step uses exactly one of these actions: "
-    f"{', '.join(ATOMIC_ACTIONS)}. Write one step per line as "
-    "'Step N. <sentence> (Target: <objects>)' and end the plan with a line 'Done'."
-)
-_EXAMPLE_STEPS = [
-    PlanStep(index=1, action="Move", targets=["Fridge"], text="Move to the fridge"),
-    PlanStep(index=2, action="Pull", targets=["Fridge"], text="Pull the fridge door open"),
-    PlanStep(index=3, action="Grasp", targets=["Apple"], text="Grasp the apple"),
-    PlanStep(index=4, action="Move", targets=["person"], text="Move to the person"),
-    PlanStep(index=5, action="Release", targets=["Apple"], text="Release the apple into the person's hand"),
-]
-
-
-def prompt(instruction: str, objects: Sequence[str]) -> str:
-    """The paper's Alpaca layout, ``Instruction: X_q. Input: X_l. Response: X_a``, with one worked example."""
-    example = format_plan(_EXAMPLE_STEPS)
-    listed = ", ".join(natural_name(o) for o in objects) or "(no object list)"
-    return (
-        "Instruction: Bring me an apple from the fridge.\nInput: fridge, apple, counter top\n"
-        f"Response:\n{example}\n\nInstruction: {instruction}\nInput: {listed}\nResponse:\n"
-    )
-
 
 @dataclass
 class OpenAIPlanner:
@@ -124,7 +100,8 @@ class OpenAIPlanner:
         self.label = self.label or f"{self.model} (OpenAI API)"
 
     def plan(self, task: Task, objects: list[str]) -> PlanResult:
-        text = prompt(task.instruction, objects)
+        # The planner service's own prompt (the paper's Alpaca layout), so both rows see the same words.
+        prefix, request = prompt_segments(task.instruction, objects)
         body: dict = {
             "model": self.model,
             "temperature": self.temperature,
@@ -132,10 +109,10 @@ class OpenAIPlanner:
             "seed": self.seed,
         }
         if self.api == "chat":
-            body["messages"] = [{"role": "system", "content": SYSTEM_PROMPT}, {"role": "user", "content": text}]
+            body["messages"] = [{"role": "system", "content": prefix.strip()}, {"role": "user", "content": request}]
         else:
-            body["prompt"] = f"{SYSTEM_PROMPT}\n\n{text}"
-            body["stop"] = ["\nInstruction:", "\nDone"]
+            body["prompt"] = prefix + request
+            body["stop"] = ["\n### Instruction:", "\nDone"]
         started = time.perf_counter()
         try:
             response = self.client.post(self.url, json=body)

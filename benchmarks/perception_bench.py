@@ -43,6 +43,8 @@ from collections import defaultdict
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
+from tqdm import tqdm
+
 from tapa_detector.config import DetectorConfig
 from tapa_detector.service import Detector
 from tapa_explorer import fusion
@@ -63,7 +65,6 @@ from tapa_shared.schemas import (
     TruthReply,
     TruthRequest,
 )
-from tqdm import tqdm
 
 ROOT = Path(__file__).resolve().parents[1]
 RESULTS = ROOT / "benchmarks" / "results" / "perception.json"

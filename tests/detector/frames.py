@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+
 from tapa_shared.images import to_image
 from tapa_shared.schemas import DetectRequest
 

@@ -8,6 +8,7 @@ import msgspec
 import numpy as np
 import pytest
 from frames import KITCHEN, request
+
 from tapa_detector.backends.mask import CONFUSABLE
 from tapa_detector.config import DetectorConfig
 from tapa_detector.labels import LabelMapper, packaged_embedding_dir

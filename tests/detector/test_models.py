@@ -13,6 +13,7 @@ import subprocess
 import numpy as np
 import pytest
 from frames import KITCHEN
+
 from tapa_detector.config import DetectorConfig
 from tapa_detector.service import Detector
 from tapa_detector.tiny import build_tiny_model

@@ -10,6 +10,7 @@ import msgspec
 import numpy as np
 import pytest
 from frames import request
+
 from tapa_explorer.dispatch import ReplicaPool
 from tapa_shared import bus, keys
 from tapa_shared.errors import ErrorCode, TapaError

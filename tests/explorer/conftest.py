@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import pytest
+
 from tapa_shared import bus
 from tapatest import VENV_BIN, Processes, bus_env, wait_alive
 

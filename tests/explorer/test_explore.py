@@ -6,6 +6,7 @@ import json
 import subprocess
 
 import pytest
+
 from tapa_shared import keys
 from tapa_shared.bus import request, request_stream
 from tapa_shared.errors import ErrorCode, TapaError

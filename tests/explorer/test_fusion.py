@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import msgspec
+
 from tapa_explorer.fusion import View, fuse, required_views
 from tapa_shared.schemas import Detection, ExploreParams
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+
 from tapa_explorer import strategies
 from tapa_shared import keys
 from tapa_shared.bus import request

@@ -6,6 +6,7 @@ import json
 import sys
 
 import click
+
 from tapa_shared.bus import setup_logging
 from tapa_shared.config import BusConfig, ConfigError, load
 from tapa_shared.errors import TapaError
@@ -64,6 +65,7 @@ def detect(image, vocabulary, backend, model_dir, config_path, as_json) -> None:
     """Run a model backend on one image file (no bus): a quick check of a model directory."""
     import numpy as np
     from PIL import Image as PILImage
+
     from tapa_shared import codec
     from tapa_shared.images import to_image
     from tapa_shared.schemas import DetectRequest

@@ -6,6 +6,7 @@ import hashlib
 from dataclasses import dataclass, field
 
 import numpy as np
+
 from tapa_shared.errors import ErrorCode, TapaError
 from tapa_shared.images import from_image
 from tapa_shared.schemas import DetectRequest

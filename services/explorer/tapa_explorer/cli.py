@@ -6,6 +6,7 @@ import json
 import sys
 
 import click
+
 from tapa_shared.bus import setup_logging
 from tapa_shared.config import BusConfig, ConfigError, load
 from tapa_shared.errors import TapaError
@@ -70,10 +71,11 @@ def serve(config_path, instance, verbose) -> None:
 def explore(scene, strategy, as_json, save_views, contact_sheet, config_path, verbose, **params) -> None:
     """Explore SCENE now (in this process, over the bus: the sim and detectors must be running)."""
     import msgspec
+    from tqdm import tqdm
+
     from tapa_shared import bus as tbus
     from tapa_shared import codec
     from tapa_shared.schemas import ExploreParams, ExploreRequest
-    from tqdm import tqdm
 
     from . import strategies
     from .engine import Explorer

@@ -27,6 +27,7 @@ from collections import defaultdict
 from dataclasses import dataclass, field
 
 import numpy as np
+
 from tapa_shared.schemas import Detection, ExploreParams, ObjectEvidence
 
 from .geometry import Point3

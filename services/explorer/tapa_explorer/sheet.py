@@ -10,6 +10,7 @@ from pathlib import Path
 import numpy as np
 from PIL import Image as PILImage
 from PIL import ImageDraw
+
 from tapa_shared.images import from_image
 from tapa_shared.schemas import Detection, Pose
 

@@ -15,6 +15,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
+
 from tapa_shared.errors import ErrorCode, TapaError
 from tapa_shared.schemas import ExploreParams, Pose
 

@@ -17,6 +17,7 @@ from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
+
 from tapa_shared.errors import ErrorCode, TapaError
 from tapa_shared.plans import natural_name
 

@@ -26,6 +26,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
+
 from tapa_shared.errors import ErrorCode, TapaError
 
 from ..config import DetectorConfig

@@ -15,6 +15,7 @@ import logging
 import sys
 from collections.abc import Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import click
 import msgspec
@@ -25,12 +26,16 @@ from tapa_shared.config import BusConfig, ConfigError, load
 from tapa_shared.errors import TapaError
 from tapa_shared.schemas import PlanOptions
 
-from . import report
 from .judge import judge as judge_plan
-from .planners import BusPlanner, FilePlanner, OpenAIPlanner, Planner
 from .remote import Remote
 from .runner import ObjectSource, RunInfo, encode, parse_object_source, prepare, results, run, sha256_of
 from .tasks import Problem, Task, load_tasks, reference_path
+
+if TYPE_CHECKING:
+    from .planners import Planner
+
+# report (matplotlib) and planners (httpx) are imported where used: `tapa` mounts this group and
+# should not pay for them on every `tapa --help`.
 
 
 @dataclasses.dataclass
@@ -108,6 +113,8 @@ def _load(tasks_path: str, strict: bool, limit: int | None) -> tuple[list[Task],
 
 
 def _planner(kind: str, remote: Remote, cfg: EvalConfig, grammar: bool, seed: int, tasks_path: str) -> Planner:
+    from .planners import BusPlanner, FilePlanner, OpenAIPlanner
+
     if kind == "bus":
         return BusPlanner(remote, PlanOptions(seed=seed, grammar=grammar))
     if kind == "reference":
@@ -237,6 +244,8 @@ def run_cmd(
     openai_url, openai_model, openai_api, verbose,
 ) -> None:  # fmt: skip
     """Run one configuration: plan every task, judge it, summarise (Table 1 layout)."""
+    from . import report
+
     _logging(verbose)
     bus_cfg, cfg = _eval_config(config_path, openai_url, openai_model, openai_api)
     source = _source(objects, seed)
@@ -275,6 +284,8 @@ def compare_cmd(
 ) -> None:
     """Run the paper's comparisons (ground truth, grammar off, each exploration strategy, no list,
     an OpenAI-compatible model) and write one combined Table-1-style report."""
+    from . import report
+
     _logging(verbose)
     bus_cfg, cfg = _eval_config(config_path, openai_url, openai_model, openai_api)
     names = [c.strip() for c in configs.split(",") if c.strip()]
@@ -326,6 +337,8 @@ def compare_cmd(
 @click.option("--json", "as_json", is_flag=True, help="Print the reference run's results as JSON.")
 def check_cmd(tasks_path, reference, config_path, strict, as_json) -> None:
     """Validate a task file against the scenes and judge its reference plans (each must succeed)."""
+    from .planners import FilePlanner
+
     bus_cfg, cfg = _configs(config_path)
     tasks, problems = _load(tasks_path, strict, None)
     ref = reference or str(reference_path(tasks_path))
@@ -396,6 +409,7 @@ def judge_cmd(scene, plan_file, goal, init, config_path, as_json) -> None:
 @click.option("--out", required=True, type=click.Path(file_okay=False), help="Directory for the report.")
 def report_cmd(results_files, out) -> None:
     """Re-render reports from results.json files (one: its report; several: a comparison)."""
+    from . import report
     from .runner import decode
 
     try:

@@ -15,6 +15,7 @@ import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import msgspec
 
@@ -23,9 +24,11 @@ from tapa_shared.schemas import ExploreParams, TruthReply
 
 from .executor import FLOOR, World
 from .judge import Verdict, judge
-from .planners import Planner
 from .remote import Remote
 from .tasks import Problem, Task, check_in_scene
+
+if TYPE_CHECKING:  # planners pull in httpx: keep `tapa --help` quick
+    from .planners import Planner
 
 SCHEMA = "tapa-eval/1"
 ROOMS = ("Kitchen", "LivingRoom", "Bedroom", "Bathroom")

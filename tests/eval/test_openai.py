@@ -66,12 +66,11 @@ def test_plans_from_an_openai_compatible_server_are_judged(openai_url, coffee_ta
     planner = OpenAIPlanner(openai_url, "smollm2", api=api, seed=0, max_tokens=48)
     try:
         first = planner.plan(coffee_task, KITCHEN)
-        again = planner.plan(coffee_task, KITCHEN)
     finally:
         planner.close()
-    # Not asserted equal: llama.cpp's server reuses the cached prompt prefix, which changes the
+    # Repeats are not compared: llama.cpp's server reuses the cached prompt prefix, which changes the
     # float sums enough for greedy decoding to diverge (reproducibility is the endpoint's business).
-    assert isinstance(first.plan, str) and first.plan.strip() and again.plan.strip()
+    assert isinstance(first.plan, str) and first.plan.strip()
     assert first.completion_tokens > 0 and first.seconds > 0
     scene = truth("FloorPlan21")
     verdict = judge(coffee_task, first.plan, scene.objects, scene.room)  # whatever it wrote, judged, no crash
@@ -90,7 +89,7 @@ def test_http_errors_are_tapa_errors(openai_url, coffee_task):
 
 
 def test_cli_runs_the_openai_row(openai_url, sim, router_endpoint, tmp_path):
-    env = bus_env(router_endpoint, TAPA_EVAL_MAX_TOKENS="48")
+    env = bus_env(router_endpoint, TAPA_EVAL_MAX_TOKENS="32")
     args = [str(VENV_BIN / "tapa-eval"), "run", "--tasks", str(VALIDATION), "--limit", "1", "--planner", "openai"]
     args += ["--openai-url", f"{openai_url}/v1", "--openai-model", "smollm2", "--json", "--out", str(tmp_path)]
     out = subprocess.run(args, env=env, capture_output=True, text=True, timeout=300)

@@ -6,6 +6,7 @@ from pathlib import Path
 
 import gguf
 import numpy as np
+
 from tapa_shared.schemas import PlanOptions, PlanRequest
 
 LIVING_ROOM = ["Sofa", "Television", "RemoteControl", "TVStand", "FloorLamp", "CoffeeTable", "Pillow", "Window"]

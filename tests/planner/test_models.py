@@ -7,6 +7,7 @@ from pathlib import Path
 
 import pytest
 from plannertest import LIVING_ROOM, request, write_lora
+
 from tapa_planner.config import PlannerConfig
 from tapa_planner.models import load_model
 from tapa_planner.planner import Planner
@@ -15,7 +16,7 @@ from tapa_shared.errors import ErrorCode, TapaError
 
 def bad_model(**cfg) -> TapaError:
     with pytest.raises(TapaError) as err:
-        load_model(PlannerConfig(n_threads=1, **cfg))
+        load_model(PlannerConfig(**cfg))
     assert err.value.code == ErrorCode.BAD_MODEL
     return err.value
 
@@ -70,7 +71,7 @@ def test_users_model_path_with_a_fitting_lora_adapter(tmp_path: Path, shipped_mo
     own = tmp_path / "my-model.gguf"
     own.symlink_to(shipped_model)
     lora = write_lora(tmp_path / "my-adapter.gguf")
-    planner = Planner(PlannerConfig(n_threads=1, model_path=str(own), lora_path=str(lora)))
+    planner = Planner(PlannerConfig(model_path=str(own), lora_path=str(lora)))
     reply = planner.plan(request("Turn on the TV.", max_tokens=32))
     assert reply.model == "my-model.gguf+my-adapter.gguf"
     assert all(t in LIVING_ROOM or t == "person" for s in reply.steps for t in s.targets)

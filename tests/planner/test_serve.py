@@ -6,11 +6,10 @@ import json
 import subprocess
 
 from plannertest import LIVING_ROOM, request
+
 from tapa_shared import bus, keys
 from tapa_shared.schemas import PlanReply
 from tapatest import VENV_BIN, bus_env, wait_alive
-
-ONE_THREAD = {"TAPA_PLANNER_N_THREADS": "1"}
 
 
 def cli(*args: str, env: dict | None = None) -> subprocess.CompletedProcess:
@@ -18,7 +17,7 @@ def cli(*args: str, env: dict | None = None) -> subprocess.CompletedProcess:
 
 
 def test_serve_answers_over_the_bus_and_stops_on_sigterm(processes, session, router_endpoint) -> None:
-    processes.start("planner", ["tapa-planner", "serve", "--id", "p1"], bus_env(router_endpoint, **ONE_THREAD))
+    processes.start("planner", ["tapa-planner", "serve", "--id", "p1"], bus_env(router_endpoint))
     assert "p1" in wait_alive(session, "planner", timeout=120)
     reply = bus.request(session, keys.PLANNER_PLAN, request("Turn on the TV."), PlanReply, 120)
     assert reply.steps and all(t in LIVING_ROOM or t == "person" for s in reply.steps for t in s.targets)
@@ -33,7 +32,7 @@ def test_serve_with_a_bad_model_exits_1(processes, router_endpoint, tmp_path) ->
 
 
 def test_plan_command_prints_the_paper_format_or_json(router_endpoint) -> None:
-    env = bus_env(router_endpoint, **ONE_THREAD)  # no bus is used; the env only brings PATH
+    env = bus_env(router_endpoint)  # no bus is used; the env only brings PATH
     args = ["plan", "I want to watch TV", "--objects", "Television,RemoteControl,Sofa", "--max-tokens", "48"]
     text = cli(*args, env=env)
     assert text.returncode == 0, text.stderr
@@ -53,7 +52,7 @@ def test_plan_command_prints_the_paper_format_or_json(router_endpoint) -> None:
 
 
 def test_plan_command_errors(router_endpoint, tmp_path) -> None:
-    env = bus_env(router_endpoint, **ONE_THREAD)
+    env = bus_env(router_endpoint)
     empty = cli("plan", "Turn on the TV", "--objects", " , ", env=env)
     assert empty.returncode == 1 and "object list is empty" in empty.stderr
     usage = cli("plan", "Turn on the TV", "--objects", "Sofa", "--max-steps", "99", env=env)

@@ -7,6 +7,7 @@ from collections.abc import Iterator
 
 import pytest
 from plannertest import LIVING_ROOM, request
+
 from tapa_planner.config import PlannerConfig
 from tapa_planner.planner import Planner
 from tapa_planner.service import build_service
@@ -22,7 +23,7 @@ TIMEOUT = 120.0
 @pytest.fixture(scope="module")
 def service(bus_config: BusConfig, planner: Planner) -> Iterator[None]:
     # queue_size=1: one request decoding, one waiting, the next one is answered busy.
-    svc, _ = build_service(bus_config, PlannerConfig(n_threads=1, queue_size=1), "test-planner", planner)
+    svc, _ = build_service(bus_config, PlannerConfig(queue_size=1), "test-planner", planner)
     svc.announce()
     yield
     svc.close()

@@ -7,6 +7,7 @@ import sys
 
 import click
 import msgspec
+
 from tapa_shared.bus import setup_logging
 from tapa_shared.config import BusConfig, ConfigError, load
 from tapa_shared.errors import TapaError

@@ -22,6 +22,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 import llama_cpp
+
 from tapa_shared.errors import ErrorCode, TapaError
 from tapa_shared.plans import DONE, PERSON
 from tapa_shared.schemas import ATOMIC_ACTIONS

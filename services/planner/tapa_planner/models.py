@@ -13,6 +13,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import llama_cpp
+
 from tapa_shared.errors import ErrorCode, TapaError
 
 from .config import PlannerConfig

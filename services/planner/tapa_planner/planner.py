@@ -16,14 +16,16 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 import llama_cpp
+
 from tapa_shared.errors import ErrorCode, TapaError
 from tapa_shared.plans import DONE, natural_name, parse_plan
+from tapa_shared.prompts import one_line
 from tapa_shared.schemas import PlanReply, PlanRequest, PlanStep
 
 from .config import PlannerConfig
 from .grammar import compile_grammar, plan_grammar
 from .models import LoadedModel, load_model
-from .prompt import BUILTIN_EXAMPLES, PromptBuilder, Segment, load_examples, one_line
+from .prompt import BUILTIN_EXAMPLES, PromptBuilder, Segment, load_examples
 
 log = logging.getLogger("tapa.planner")
 

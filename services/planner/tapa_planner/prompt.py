@@ -18,9 +18,10 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from llama_cpp.llama_chat_format import Jinja2ChatFormatter
+
 from tapa_shared.errors import ErrorCode, TapaError
 from tapa_shared.plans import parse_plan, render_objects
-from tapa_shared.schemas import ATOMIC_ACTIONS
+from tapa_shared.prompts import RULES, one_line, prompt_segments
 
 Segment = tuple[str, bool]  # (text, may contain control tokens)
 
@@ -32,16 +33,6 @@ class Prompt:
 
 
 STYLES = ("alpaca", "chat")
-
-ALPACA_HEADER = (
-    "Below is an instruction that describes a task, paired with an input that provides further context. "
-    "Write a response that appropriately completes the request.\n\n"
-)
-RULES = (
-    "The response is a plan for a household robot, one step per line: "
-    "'Step N. <action> ... (Target: <objects>)', then 'Done'. Each step starts with one of the actions "
-    f"{', '.join(ATOMIC_ACTIONS)}; its targets are objects from the input, or person."
-)
 
 
 @dataclass(frozen=True)
@@ -79,11 +70,6 @@ BUILTIN_EXAMPLES = (
         ),
     ),
 )
-
-
-def one_line(text: str) -> str:
-    """An instruction as one line: the prompt's own structure is line based."""
-    return " ".join(text.split())
 
 
 def _example(item: object, where: str) -> Example:
@@ -145,14 +131,12 @@ class PromptBuilder:
     def build(self, instruction: str, objects: list[str]) -> Prompt:
         if self._chat is not None:
             return self._chat_prompt(instruction, objects)
-        prefix = ALPACA_HEADER + RULES + "\n\n"
+        # tapa_shared.prompts is the few_shot = 0 form (what a tuned model is trained on); examples
+        # go between its constant prefix and the request, as earlier turns of the same template.
+        prefix, request = prompt_segments(instruction, objects)
         for ex in self.examples:
-            prefix += self._alpaca_block(ex.instruction, render_objects(ex.objects)) + ex.plan + "\n\n"
-        return Prompt([(prefix, False)], [(self._alpaca_block(instruction, render_objects(objects)), False)])
-
-    @staticmethod
-    def _alpaca_block(instruction: str, objects: str) -> str:
-        return f"### Instruction:\n{instruction}\n\n### Input:\n{objects}\n\n### Response:\n"
+            prefix += prompt_segments(ex.instruction, ex.objects)[1] + ex.plan + "\n\n"
+        return Prompt([(prefix, False)], [(request, False)])
 
     @staticmethod
     def _user(instruction: str, objects: str) -> str:

@@ -5,6 +5,7 @@ from __future__ import annotations
 import logging
 
 import msgspec
+
 from tapa_shared import keys
 from tapa_shared.bus import Emit, Service
 from tapa_shared.config import BusConfig

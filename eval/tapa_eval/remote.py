@@ -9,15 +9,18 @@ from __future__ import annotations
 
 import logging
 from collections.abc import Callable
+from typing import TypeVar
 
 import msgspec
 
 from tapa_shared import bus, keys
 from tapa_shared.config import BusConfig
+from tapa_shared.errors import ErrorCode, TapaError
 from tapa_shared.schemas import (
     ExploreParams,
     ExploreReply,
     ExploreRequest,
+    Message,
     PlanOptions,
     PlanReply,
     PlanRequest,
@@ -29,6 +32,31 @@ from tapa_shared.schemas import (
 )
 
 log = logging.getLogger("tapa.eval")
+T = TypeVar("T")
+
+
+def first_reply(
+    session,
+    key: str,
+    message: Message,
+    reply_type: type[T],
+    timeout: float,
+    on_progress: Callable[[Progress], None] | None = None,
+    max_bytes: int = 1 << 26,
+) -> T:
+    """Request/reply that returns on the first final reply.
+
+    ``bus.request`` waits for the reply stream to end, i.e. for every queryable that matched; a
+    replica that went away mid-query then costs the whole timeout, on every later query of the
+    same session too (seen with a planner stopped while a query was in flight). The benchmark
+    asks one question and needs one answer.
+    """
+    for item in bus.request_stream(session, key, message, Progress | reply_type, timeout, max_bytes):
+        if isinstance(item, reply_type):
+            return item
+        if on_progress is not None:
+            on_progress(item)
+    raise TapaError(ErrorCode.INTERNAL, f"{key} sent progress but no final reply")
 
 
 class Remote:
@@ -61,20 +89,13 @@ class Remote:
 
     def scenes(self) -> dict[str, str]:
         """Scene id -> room type, as the simulator serves them."""
-        reply = bus.request(
-            self.session, keys.SIM_SCENES, ScenesRequest(), ScenesReply, timeout=self.config.request_timeout_s
-        )
+        reply = first_reply(self.session, keys.SIM_SCENES, ScenesRequest(), ScenesReply, self.config.request_timeout_s)
         return {s.scene: s.room for s in reply.scenes}
 
     def truth(self, scene: str) -> TruthReply:
         if scene not in self._truth:
-            self._truth[scene] = bus.request(
-                self.session,
-                keys.sim_truth(scene),
-                TruthRequest(),
-                TruthReply,
-                timeout=self.config.request_timeout_s,
-                max_bytes=1 << 26,
+            self._truth[scene] = first_reply(
+                self.session, keys.sim_truth(scene), TruthRequest(), TruthReply, self.config.request_timeout_s
             )
         return self._truth[scene]
 
@@ -84,23 +105,11 @@ class Remote:
         request = ExploreRequest(scene=scene, strategy=strategy, params=params)  # type: ignore[arg-type]
         cache_key = msgspec.msgpack.encode(request)
         if cache_key not in self._explored:
-            self._explored[cache_key] = bus.request(
-                self.session,
-                keys.EXPLORER_EXPLORE,
-                request,
-                ExploreReply,
-                timeout=self.explore_timeout_s,
-                on_progress=on_progress,
-                max_bytes=1 << 26,
+            self._explored[cache_key] = first_reply(
+                self.session, keys.EXPLORER_EXPLORE, request, ExploreReply, self.explore_timeout_s, on_progress
             )
         return self._explored[cache_key]
 
     def plan(self, instruction: str, objects: list[str], options: PlanOptions) -> PlanReply:
-        return bus.request(
-            self.session,
-            keys.PLANNER_PLAN,
-            PlanRequest(instruction=instruction, objects=objects, options=options),
-            PlanReply,
-            timeout=self.plan_timeout_s,
-            max_bytes=1 << 24,
-        )
+        request = PlanRequest(instruction=instruction, objects=objects, options=options)
+        return first_reply(self.session, keys.PLANNER_PLAN, request, PlanReply, self.plan_timeout_s)

@@ -20,7 +20,7 @@ from typing import TYPE_CHECKING
 import msgspec
 
 from tapa_shared.errors import ErrorCode, TapaError
-from tapa_shared.schemas import ExploreParams, TruthReply
+from tapa_shared.schemas import ExploreParams, PlanStep, TruthReply
 
 from .executor import FLOOR, World
 from .judge import Verdict, judge
@@ -236,8 +236,8 @@ def run(
     for task, truth in ready:
         t0 = time.perf_counter()
         error = ""
-        plan: object = ""
-        plan_seconds = 0.0
+        plan: str | list[PlanStep] = ""
+        t1 = plan_seconds = 0.0
         try:
             objects, n_images = object_list(source, remote, truth)
             if source.kind == "explore":
@@ -249,11 +249,11 @@ def run(
             if exc.code in FATAL_CODES:
                 raise
             error = f"{exc.code}: {exc.message}"
-            t1 = time.perf_counter()
         t2 = time.perf_counter()
-        verdict = judge(task, plan if not error else "", truth.objects, truth.room, error)  # type: ignore[arg-type]
+        verdict = judge(task, plan, truth.objects, truth.room, error)
         t3 = time.perf_counter()
-        per_task[task.id] = {"objects": round(t1 - t0, 4), "plan": round(plan_seconds, 4), "judge": round(t3 - t2, 4)}
+        objects_s = (t1 or t2) - t0
+        per_task[task.id] = {"objects": round(objects_s, 4), "plan": round(plan_seconds, 4), "judge": round(t3 - t2, 4)}
         verdicts.append(verdict)
         if on_task:
             on_task(verdict)

@@ -155,3 +155,11 @@ def test_judge_one_plan(sim, router_endpoint):
     assert bad.returncode == 2 and "--goal" in bad.stderr
     unknown = cli(router_endpoint, "judge", "--scene", "FloorPlan9999", "--plan", "-", stdin=plan)
     assert unknown.returncode == 1 and "unknown_scene" in unknown.stderr
+
+
+def test_check_fails_on_a_reference_plan_that_does_not_reach_the_goal(sim, router_endpoint, tmp_path):
+    tasks = tmp_path / "t.jsonl"
+    tasks.write_text(BAD_LINES[0] + "\n")
+    reference_path(tasks).write_text(json.dumps({"id": "ok", "plan": [["Grasp", ["CoffeeMachine"]]]}) + "\n")
+    out = cli(router_endpoint, "check", "--tasks", str(tasks))
+    assert out.returncode == 1 and "[ok] reference plan fails" in out.stderr and "cannot be picked up" in out.stderr

@@ -10,7 +10,8 @@ Resolution, in order (each lookup is case-, space-, article- and plural-insensit
 ``tapa_shared.plans.resolve_name``):
 
 1. the whole name: an alias phrase (``ALIASES``), an AI2-THOR type (``KNOWN_TYPES``) in type or
-   natural words, or a person word (hand-over target, never a hallucination);
+   natural words, a person word (hand-over target) or a substance ("water", "coffee": what a
+   container holds); neither of the last two is ever a hallucination;
 2. ``X of Y`` ("bottle of wine", "slice of bread"): ``Y X``, then ``X``, then ``Y``;
 3. a part or piece (``PART_WORDS``: "trash can lid", "fridge door", "bread slice"): the rest;
 4. the head noun: leading words dropped one at a time ("kitchen counter" -> "counter",
@@ -62,8 +63,6 @@ ALIASES: dict[str, tuple[str, ...]] = {
     "wine bottle": ("WineBottle", "Bottle"),
     "bottle": ("Bottle", "WineBottle"),
     "water bottle": ("Bottle", "WineBottle"),
-    "water": ("Faucet", "Bottle", "Kettle"),
-    "coffee": ("CoffeeMachine",),
     "coffee maker": ("CoffeeMachine",),
     "espresso machine": ("CoffeeMachine",),
     # kitchen
@@ -150,7 +149,6 @@ ALIASES: dict[str, tuple[str, ...]] = {
     "lights": ("LightSwitch", "FloorLamp", "DeskLamp"),
     "ceiling light": ("LightSwitch",),
     "room light": ("LightSwitch",),
-    "switch": ("LightSwitch",),
     "lamp": ("FloorLamp", "DeskLamp"),
     "table lamp": ("DeskLamp", "FloorLamp"),
     "reading lamp": ("DeskLamp", "FloorLamp"),
@@ -249,6 +247,9 @@ ALIASES: dict[str, tuple[str, ...]] = {
 PERSON_NOUNS: tuple[str, ...] = (PERSON, "user", "human", "owner", "guest", "people")
 # Pronouns count as the person only inside a Target clause (in prose they are too common).
 PERSON_PRONOUNS: frozenset[str] = frozenset({"you", "me", "him", "her", "them", "yourself", "myself"})
+# What a container holds rather than an object ("Pour water into the pot"): never a hallucination,
+# never acted on; the container is what the step moves.
+SUBSTANCES: tuple[str, ...] = ("water", "coffee", "tea", "milk", "juice", "liquid", "soup")
 
 # A trailing word that names a part or a piece of the object before it.
 PART_WORDS: frozenset[str] = frozenset(
@@ -264,7 +265,7 @@ PART_WORDS: frozenset[str] = frozenset(
 MEASURE_WORDS: frozenset[str] = frozenset({"slice", "slices", "piece", "pieces", "loaf", "bit", "chunk", "half"})
 
 _ALIAS_KEY = {re.sub(r"[\s_\-]+", "", k.casefold()): v for k, v in ALIASES.items()}
-_VOCABULARY: tuple[str, ...] = (*ALIASES, *KNOWN_TYPES, *PERSON_NOUNS)
+_VOCABULARY: tuple[str, ...] = (*ALIASES, *KNOWN_TYPES, *PERSON_NOUNS, *SUBSTANCES)
 _WORD = re.compile(r"[a-z0-9]+")
 
 
@@ -275,11 +276,12 @@ class Resolution:
     written: str
     types: tuple[str, ...] = ()  # acceptable AI2-THOR types, best first; () when it names nothing known
     person: bool = False  # the hand-over target
+    substance: bool = False  # water, coffee...: what a container holds
     part: str = ""  # "lid" when the name is a part (or piece) of the object
 
 
 def vocabulary() -> tuple[str, ...]:
-    """Every name the judge knows (aliases, types, person nouns): the object list it parses plans with."""
+    """Every name the judge knows (aliases, types, person nouns, substances): what it parses plans with."""
     return _VOCABULARY
 
 
@@ -299,6 +301,8 @@ def _lookup(text: str) -> Resolution | None:
         return None
     if hit in PERSON_NOUNS:
         return Resolution(text, person=True)
+    if hit in SUBSTANCES:
+        return Resolution(text, substance=True)
     return Resolution(text, types_of(hit))
 
 
@@ -318,7 +322,7 @@ def _resolve_words(words: list[str]) -> Resolution | None:
                 return found
     if len(words) > 1 and words[-1] in PART_WORDS:
         found = _resolve_words(words[:-1])
-        if found and not found.person:
+        if found and found.types:
             return Resolution(found.written, found.types, part=found.part or words[-1])
     for start in range(1, len(words)):
         found = _lookup(" ".join(words[start:]))
@@ -335,4 +339,4 @@ def resolve(written: str) -> Resolution:
     found = _resolve_words(words)
     if found is None:
         return Resolution(written)
-    return Resolution(written, found.types, found.person, found.part)
+    return Resolution(written, found.types, found.person, found.substance, found.part)

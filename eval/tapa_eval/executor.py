@@ -66,6 +66,7 @@ ROTARY = frozenset({"StoveKnob", "Faucet", "ShowerHead"})
 FILLABLE = frozenset({"Bottle", "Bowl", "Cup", "HousePlant", "Kettle", "Mug", "Pot", "WateringCan", "WineBottle"})
 BASINS = frozenset({"Sink", "SinkBasin", "BathtubBasin", "Bathtub"})
 FLOOR = "Floor"
+SUBSTANCE = "substance"  # how a resolved target that is water, coffee... is reported
 
 _OFF = re.compile(r"\b(off|shut|stop|stops|deactivate\w*|extinguish\w*)\b", re.IGNORECASE)
 _ON = re.compile(r"\b(on|start|starts|activate|activates|light up)\b", re.IGNORECASE)
@@ -208,14 +209,14 @@ class World:
 
     def step(self, action: str, text: str, targets: Sequence[Resolution]) -> Outcome:
         """Run one atomic action; never raises for a bad plan (that is the Outcome)."""
-        missing = [r.written for r in targets if not r.person and not self.present(r.types)]
+        missing = [r.written for r in targets if not (r.person or r.substance) and not self.present(r.types)]
         if missing:
             names = ", ".join(repr(m) for m in missing)
             return Outcome("hallucinated", f"not in the scene: {names}", self._resolved(targets))
         handler = _ACTIONS.get(action)
         if handler is None:
             return Outcome("counterfactual", f"{action!r} is not an atomic action ({', '.join(ATOMIC_ACTIONS)})")
-        objects = [r for r in targets if not r.person]
+        objects = [r for r in targets if not (r.person or r.substance)]
         to_person = any(r.person for r in targets)
         chosen: list[Thing] = []
         try:
@@ -230,6 +231,8 @@ class World:
         for r in targets:
             if r.person:
                 out.append(PERSON)
+            elif r.substance:
+                out.append(SUBSTANCE)
             elif not self.present(r.types):
                 out.append(None)
             else:

@@ -143,3 +143,16 @@ def test_readme_documents_every_alias_and_action():
     assert set(ALIASES) <= documented, set(ALIASES) - documented
     for action in ATOMIC_ACTIONS:
         assert any(line.startswith(f"| {action}(") for line in table), action
+
+
+def test_substances_are_what_containers_hold():
+    goal = task([["filled", "Pot"]])
+    for plan in (
+        "Step 1. Grasp the kettle (Target: kettle)\nStep 2. Pour water into the pot (Target: water, pot)",
+        "1. Grasp the kettle\n2. Pour some water into the pot",
+    ):
+        verdict = judge(goal, plan, kitchen())
+        assert verdict.success and verdict.hallucinated == [], verdict
+    empty_handed = judge(goal, "Step 1. Pour the coffee into the pot (Target: coffee, pot)", kitchen())
+    assert empty_handed.steps[0].resolved == ["substance", "Pot"]
+    assert "nothing is held" in empty_handed.counterfactual[0].reason

@@ -256,8 +256,8 @@ class Planner:
             if pending:
                 line = pending.decode("utf-8", "replace")
                 lines.append(line)
-                finish = self._take_line(line, checked, out, seen, options.max_steps, on_step)
-                out.finish = finish or out.finish
+                if grammar is None:  # under the grammar an unfinished line is an unfinished step: raw only
+                    out.finish = self._take_line(line, checked, out, seen, options.max_steps, on_step) or out.finish
             return out
         finally:
             generator.close()

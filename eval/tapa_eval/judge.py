@@ -14,7 +14,7 @@ from collections.abc import Sequence
 
 import msgspec
 
-from tapa_shared.plans import parse_plan
+from tapa_shared.plans import format_plan, parse_plan
 from tapa_shared.schemas import ObjectInfo, PlanStep
 
 from . import aliases
@@ -59,6 +59,7 @@ class Verdict(msgspec.Struct, kw_only=True):
     success: bool
     plan_length: int
     error: str = ""  # why no plan could be judged (objects or planner failed); the task then fails
+    plan: str = ""  # the plan as judged (text; structured steps written out), so a run can be judged again
 
 
 def _parse_text(text: str, scene_types: Sequence[str]) -> tuple[list[PlanStep], list[str]]:
@@ -77,8 +78,10 @@ def judge(
     """Judge ``plan`` for ``task`` in the scene made of ``objects`` (ground truth). Never raises for a bad plan."""
     world = World(objects, task.init_predicates())
     if isinstance(plan, str):
+        text = plan
         steps, unparsable = _parse_text(plan, sorted(world.types))
     else:
+        text = format_plan(plan)
         steps, unparsable = list(plan), []
     judged: list[StepVerdict] = []
     hallucinated: list[str] = []
@@ -122,4 +125,5 @@ def judge(
         success=executable and met == len(goals),
         plan_length=len(steps),
         error=error,
+        plan=text,
     )

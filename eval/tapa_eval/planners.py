@@ -6,6 +6,7 @@ model on the bus, GPT-3.5 behind an HTTP API and a stored reference plan are jud
 
 from __future__ import annotations
 
+import json
 import os
 import time
 from dataclasses import dataclass, field
@@ -53,13 +54,15 @@ class BusPlanner:
 
 
 class FilePlanner:
-    """Plans stored in a JSON Lines file ``{"id", "plan"}`` (text or steps), e.g. the reference plans."""
+    """Plans stored in a file: JSON Lines ``{"id", "plan"}`` (text or steps, e.g. the reference plans),
+    or an earlier run's ``results.json`` (its plans judged again, e.g. after a judge change)."""
 
     def __init__(self, path: str | Path, label: str | None = None):
         self.path = Path(path)
         if not self.path.is_file():
             raise TapaError(ErrorCode.INVALID, f"plan file {self.path} does not exist")
-        self.plans, problems = read_references(self.path.read_text(encoding="utf-8", errors="replace"))
+        text = self.path.read_text(encoding="utf-8", errors="replace")
+        self.plans, problems = _results_plans(text) or read_references(text)
         if problems:
             first = problems[0].describe(str(self.path))
             raise TapaError(ErrorCode.INVALID, f"{len(problems)} bad line(s) in {self.path}, first: {first}")
@@ -71,6 +74,17 @@ class FilePlanner:
         plan = self.plans[task.id]
         # Steps are written out in the paper's format so that they take the same path as model text.
         return PlanResult(plan if isinstance(plan, str) else format_plan(plan), "file")
+
+
+def _results_plans(text: str) -> tuple[dict[str, str | list[PlanStep]], list] | None:
+    """The plans of a results.json (tasks that had no plan are left out), or None if it is not one."""
+    try:
+        data = json.loads(text)
+    except ValueError:
+        return None
+    if not isinstance(data, dict) or not str(data.get("schema", "")).startswith("tapa-eval/"):
+        return None
+    return {t["id"]: t["plan"] for t in data.get("tasks", []) if t.get("plan") and not t.get("error")}, []
 
 
 # --- OpenAI-compatible HTTP endpoints (the paper's GPT-3.5 row) ---------------------------------

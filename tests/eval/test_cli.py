@@ -84,6 +84,10 @@ def test_seeded_report_reproduces_byte_for_byte(sim, router_endpoint, mixed_plan
     again = tmp_path / "again"
     assert cli(router_endpoint, "report", str(a / "results.json"), "--out", str(again)).returncode == 0
     assert (again / "report.md").read_bytes() == (a / "report.md").read_bytes()
+    # A run's own results file is a plan file: its plans judged again give the same verdicts.
+    rejudged = cli(router_endpoint, "--tasks", str(VALIDATION), "--planner", f"file:{a / 'results.json'}", "--json")
+    assert rejudged.returncode == 0, rejudged.stderr
+    assert json.loads(rejudged.stdout)["tasks"] == ra["tasks"]
 
 
 def test_compare_writes_one_table(sim, router_endpoint, mixed_plans, tmp_path):

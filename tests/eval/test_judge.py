@@ -3,13 +3,15 @@
 from __future__ import annotations
 
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from minis import kitchen, obj
 
 from tapa_eval.aliases import ALIASES, KNOWN_TYPES, resolve
 from tapa_eval.judge import judge
 from tapa_eval.tasks import Task
 from tapa_shared.plans import format_plan
-from tapa_shared.schemas import PlanStep
+from tapa_shared.schemas import ATOMIC_ACTIONS, PlanStep
 
 
 def task(goal, init=(), scene="Mini") -> Task:
@@ -134,7 +136,6 @@ def test_an_error_is_a_failed_task_with_its_reason():
 
 
 def test_readme_documents_every_alias_and_action():
-    from tapa_shared.schemas import ATOMIC_ACTIONS
     from tapatest import ROOT
 
     readme = (ROOT / "eval" / "README.md").read_text()
@@ -156,3 +157,28 @@ def test_substances_are_what_containers_hold():
     empty_handed = judge(goal, "Step 1. Pour the coffee into the pot (Target: coffee, pot)", kitchen())
     assert empty_handed.steps[0].resolved == ["substance", "Pot"]
     assert "nothing is held" in empty_handed.counterfactual[0].reason
+
+
+NAMES = ["mug", "person", "water", "trash can lid", "?", "", "(", "a, b"]
+
+
+@settings(max_examples=150, deadline=None)
+@given(
+    st.lists(
+        st.one_of(
+            st.text(max_size=80),
+            st.builds(
+                lambda n, a, t, names: f"Step {n}. {a} {t} (Target: {', '.join(names)})",
+                st.integers(0, 999),
+                st.sampled_from([*ATOMIC_ACTIONS, "Open", "done", ""]),
+                st.text(max_size=30),
+                st.lists(st.sampled_from(NAMES), max_size=3),
+            ),
+        ),
+        max_size=8,
+    )
+)
+def test_any_text_is_judged_never_raises(lines):
+    verdict = judge(COFFEE, "\n".join(lines), kitchen())
+    assert verdict.goals_total == 2 and verdict.plan_length == len(verdict.steps)
+    assert not verdict.success or verdict.executable

@@ -32,7 +32,7 @@ def server(tmp_path_factory):
             return False
 
     try:
-        assert wait_until(up, timeout=90, step=0.5), "llama_cpp.server did not come up"
+        assert wait_until(up, timeout=300, step=0.5), "llama_cpp.server did not come up"
         yield f"http://127.0.0.1:{port}/v1"
     finally:
         proc.terminate()

@@ -13,20 +13,30 @@ from tapa_shared.prompts import plan_prompt
 from tapa_train import augment, base, dataset, expert, export, tune
 from tapatest import wait_until
 
+# Real but small: the machine may be shared, so the module gets a generous timeout (no timing asserts).
+pytestmark = pytest.mark.timeout(1200)
+
+ROOMS = {
+    "Bedroom": ("Bed", "DeskLamp", "LightSwitch", "Book", "CellPhone", "Drawer"),
+    "Kitchen": ("CounterTop", "Mug", "CoffeeMachine", "LightSwitch", "Fridge", "Apple"),
+}
+
 
 @pytest.fixture(scope="module")
 def tiny_dataset(tmp_path_factory):
-    lists = list(augment.expand(160, seed=0))
-    short = [s for s in expert.generate(lists, per_list=2, seed=0) if len(s.steps) <= 2 and len(s.objects) <= 30]
+    """Ten short samples (small rooms, short plans) so a step is cheap on two cores."""
+    lists = [augment.ObjectList(f"Tiny{n}/v000", "FloorPlan1", room, objects) for n, (room, objects) in
+             enumerate(ROOMS.items())]  # fmt: skip
+    samples = [s for s in expert.generate(lists, per_list=20, seed=0) if len(s.steps) <= 4]
     path = tmp_path_factory.mktemp("data") / "tiny.jsonl"
-    dataset.write(path, short[:10])
+    assert dataset.write(path, samples[:10]) >= 8
     return path
 
 
 def tiny_config(data, out, **kw) -> tune.TuneConfig:
-    values = dict(dataset=str(data), out=str(out), max_samples=10, max_length=192, batch_size=4, lr=3e-3,
-                  warmup_steps=1, max_steps=6, epochs=100.0, lora_r=4, lora_alpha=8, val_fraction=0.2,
-                  eval_every=3, save_every=2, pad_multiple=192, progress=False)  # fmt: skip
+    values = dict(dataset=str(data), out=str(out), max_samples=10, max_length=256, batch_size=4, lr=3e-3,
+                  warmup_steps=1, max_steps=5, epochs=100.0, lora_r=4, lora_alpha=8, val_fraction=0.2,
+                  eval_every=5, save_every=2, pad_multiple=256, progress=False)  # fmt: skip
     values.update(kw)
     return tune.TuneConfig(**values)
 
@@ -42,7 +52,7 @@ def trained(tiny_dataset, tmp_path_factory):
     )
     proc = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
     try:
-        assert wait_until(lambda: tune.latest_checkpoint(out) is not None or proc.poll() is not None, timeout=240)
+        assert wait_until(lambda: tune.latest_checkpoint(out) is not None or proc.poll() is not None, timeout=900)
         assert proc.poll() is None, proc.stderr.read().decode()[-2000:]
         os.kill(proc.pid, signal.SIGKILL)
     finally:

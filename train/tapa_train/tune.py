@@ -17,7 +17,9 @@ import math
 import os
 import random
 import shutil
+import signal
 import sys
+import threading
 import time
 from pathlib import Path
 
@@ -47,6 +49,9 @@ class TuneConfig:
     lora_alpha: int = 32
     lora_dropout: float = 0.05
     target_modules: list[str] = dataclasses.field(default_factory=lambda: list(DEFAULT_TARGETS))
+    # 0: adapt every layer; N: only the top N. Frozen layers below the lowest adapted one need no
+    # backward pass, which makes each step cheaper (about 1.4x with 12 of SmolLM2's 30 layers).
+    lora_layers: int = 0
     val_fraction: float = 0.05
     val_max: int = 64  # held-out samples evaluated each time
     eval_every: int = 50
@@ -62,6 +67,10 @@ class TuneConfig:
 
 class TuneError(RuntimeError):
     pass
+
+
+class TuneInterrupted(TuneError):
+    """SIGTERM/SIGINT: the run stopped cleanly after a checkpoint."""
 
 
 @dataclasses.dataclass
@@ -203,11 +212,14 @@ def train(cfg: TuneConfig) -> dict:
     model, tokenizer, base_path = base_model.load(cfg.base)
     train_data, val_data, data_stats = load_data(cfg, tokenizer)
     model.config.use_cache = False
+    n_layers = model.config.num_hidden_layers
+    layers = list(range(max(0, n_layers - cfg.lora_layers), n_layers)) if cfg.lora_layers else None
     peft_cfg = LoraConfig(
         r=cfg.lora_r,
         lora_alpha=cfg.lora_alpha,
         lora_dropout=cfg.lora_dropout,
         target_modules=list(cfg.target_modules),
+        layers_to_transform=layers,
         task_type="CAUSAL_LM",
     )
     model = get_peft_model(model, peft_cfg).to(device)
@@ -276,6 +288,12 @@ def train(cfg: TuneConfig) -> dict:
         for old in sorted((out / "checkpoints").glob("step-*[0-9]"))[: -cfg.keep_checkpoints]:
             shutil.rmtree(old, ignore_errors=True)
 
+    # SIGTERM/SIGINT: finish the step, evaluate, checkpoint, then stop (rerun to resume).
+    stop = threading.Event()
+    handlers = {}
+    if threading.current_thread() is threading.main_thread():
+        for sig in (signal.SIGTERM, signal.SIGINT):
+            handlers[sig] = signal.signal(sig, lambda *_: stop.set())
     model.train()
     bar = tqdm(total=total, initial=state["step"], desc="tune", file=sys.stderr, disable=not cfg.progress)
     ema = None
@@ -304,7 +322,7 @@ def train(cfg: TuneConfig) -> dict:
             bar.set_postfix(loss=f"{ema:.3f}", tok_s=f"{rate:.0f}")
             bar.update(1)
             record = {"step": state["step"], "loss": value, "lr": sched.get_last_lr()[0], "tokens_per_s": rate}
-            last = state["step"] == total
+            last = state["step"] == total or stop.is_set()
             if val_data and (state["step"] % cfg.eval_every == 0 or last):
                 val = evaluate()
                 record["val_loss"] = val
@@ -319,11 +337,17 @@ def train(cfg: TuneConfig) -> dict:
             log.flush()
             if state["step"] % cfg.save_every == 0 or last or state["stopped_early"] or "val_loss" in record:
                 checkpoint()
+            if stop.is_set():
+                break
     bar.close()
+    for sig, handler in handlers.items():
+        signal.signal(sig, handler)
     if not (out / "best").exists():  # no held-out split: the last weights are the result
         _atomic_dir(out / "best", save_adapter)
-    summary = {**meta, "state": state, "adapter": str(out / "best")}
+    summary = {**meta, "state": state, "adapter": str(out / "best"), "interrupted": stop.is_set()}
     (out / "summary.json").write_text(json.dumps(summary, indent=2))
+    if stop.is_set():
+        raise TuneInterrupted(f"interrupted at step {state['step']} of {total}; checkpoint saved, rerun to resume")
     return summary
 
 

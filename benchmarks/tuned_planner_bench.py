@@ -128,7 +128,8 @@ def main() -> None:
         for proc in reversed(base):
             stop(proc)
     out = ROOT / "benchmarks" / "results" / "tuned_planner.json"
-    out.write_text(json.dumps(results, indent=2))
+    previous = json.loads(out.read_text()) if out.exists() else {}  # runs of other models stay
+    out.write_text(json.dumps({**previous, **results}, indent=2))
     print(f"-> {out}")
 
 

@@ -13,6 +13,8 @@ from tapa_train import augment, base, dataset, teacher
 from tapatest import free_port, wait_until
 
 pytest.importorskip("llama_cpp.server", reason="llama-cpp-python[server] extras are not installed")
+# Real server and model on a possibly shared machine: a generous timeout (no timing asserts).
+pytestmark = pytest.mark.timeout(1200)
 
 
 @pytest.fixture(scope="module")

@@ -17,6 +17,7 @@ class ErrorCode(StrEnum):
     UNREACHABLE = "unreachable"
     BAD_IMAGE = "bad_image"
     BAD_MODEL = "bad_model"
+    UNAUTHORIZED = "unauthorized"  # missing or wrong credentials
     BUSY = "busy"  # bounded queue is full: retry later
     TIMEOUT = "timeout"  # a service did not answer in time
     UNAVAILABLE = "unavailable"  # no live service answers that key

@@ -34,6 +34,7 @@ PixelType = Literal["uint8", "uint16", "int32", "float32"]
 Channel = Literal["rgb", "depth", "mask"]
 
 Pixels = Annotated[int, Meta(ge=1, le=4096)]
+ViewPixels = Annotated[int, Meta(ge=16, le=4096)]  # detectors need at least 16×16 views
 SceneId = Annotated[str, Meta(min_length=1, max_length=64, pattern=r"^[A-Za-z0-9_.\-]+$")]
 ObjectName = Annotated[str, Meta(min_length=1, max_length=128)]
 Seed = Annotated[int, Meta(ge=0, le=2**31 - 1)]
@@ -207,8 +208,8 @@ class ExploreParams(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
     ratio: Annotated[float, Meta(gt=0.0, le=100.0)] = 1.0  # percent of grid points (random)
     rotation: Annotated[int, Meta(gt=0, le=360)] = 60  # unit angle D in degrees
     horizon: Annotated[float, Meta(ge=-90.0, le=90.0)] = 30.0
-    width: Pixels = 320
-    height: Pixels = 240
+    width: ViewPixels = 320
+    height: ViewPixels = 240
     max_k: Annotated[int, Meta(ge=1, le=64)] = 12
     seed: Seed = 0
     # Evidence fusion (explorer fusion.py): "evidence" keeps a label whose place in the room was seen in
@@ -312,9 +313,10 @@ class PlanReply(Message):
 
 
 class GatewayPlanRequest(Message):
-    instruction: Annotated[str, Meta(max_length=100_000)]
+    # At least one non-space character; longer instructions than this are not household tasks.
+    instruction: Annotated[str, Meta(min_length=1, max_length=2000, pattern=r"\S")]
     scene: SceneId | None = None
-    objects: Annotated[list[ObjectName], Meta(max_length=512)] | None = None
+    objects: Annotated[list[ObjectName], Meta(min_length=1, max_length=512)] | None = None
     strategy: Strategy = "blockwise"
     params: ExploreParams = msgspec.field(default_factory=ExploreParams)
     options: PlanOptions = msgspec.field(default_factory=PlanOptions)

@@ -21,7 +21,7 @@ from tapa_shared.schemas import (
     SceneObjectsReply,
     SceneObjectsRequest,
 )
-from tapatest import Stack, wait_alive
+from tapatest import VENV_BIN, Stack, free_port, wait_alive, wait_until
 
 LIVING = ["Television", "RemoteControl", "Sofa", "FloorLamp", "CoffeeTable"]
 FAST = {"max_tokens": 96}
@@ -86,7 +86,7 @@ def test_same_request_same_plan(client):
 @pytest.mark.parametrize(
     "payload, code",
     [
-        (b"\x93garbage", ErrorCode.MALFORMED),
+        (b"\xc1garbage", ErrorCode.MALFORMED),
         (codec.encode({"v": 1, "instruction": "x"}), ErrorCode.INVALID),
         (codec.encode({"v": 1, "instruction": "", "objects": ["Mug"]}), ErrorCode.INVALID),
         (codec.encode({"v": 1, "instruction": "x", "objects": ["Mug"], "colour": "red"}), ErrorCode.INVALID),
@@ -233,3 +233,30 @@ def test_gateway_killed_mid_request_shows_it_interrupted(stack, http, client):
         except httpx.TransportError:
             time.sleep(0.2)
     assert row["status"] == "interrupted" and row["error_code"] == "interrupted"
+
+
+def test_api_token_guards_the_http_api(stack, tmp_path):
+    port = free_port()
+    env = {
+        **stack.env,
+        "TAPA_GATEWAY_API_TOKEN": "s3cret",
+        "TAPA_GATEWAY_HTTP_PORT": str(port),
+        "TAPA_GATEWAY_DB_PATH": str(tmp_path / "guarded.sqlite3"),
+    }
+    stack.procs.start("guarded", [str(VENV_BIN / "tapa-gateway"), "serve", "--id", "guarded"], env)
+    try:
+        url = f"http://127.0.0.1:{port}"
+        assert wait_until(lambda: _up(url), 60)
+        assert httpx.get(f"{url}/v1/history").status_code == 401
+        assert httpx.get(f"{url}/v1/history", headers={"Authorization": "Bearer wrong"}).status_code == 401
+        assert httpx.get(f"{url}/v1/history", headers={"Authorization": "Bearer s3cret"}).status_code == 200
+        assert httpx.get(f"{url}/healthz").status_code == 200
+    finally:
+        stack.procs.stop("guarded")
+
+
+def _up(url: str) -> bool:
+    try:
+        return httpx.get(f"{url}/healthz", timeout=2).status_code == 200
+    except httpx.TransportError:
+        return False

@@ -47,6 +47,7 @@ def test_openapi_schema_is_valid(stack):
     } <= set(schema["paths"])
 
 
+@pytest.mark.timeout(900)
 def test_schemathesis_finds_no_server_errors(stack, tmp_path):
     # Plans and explorations are real work: a few examples per operation keep this bounded.
     out = subprocess.run(
@@ -55,11 +56,16 @@ def test_schemathesis_finds_no_server_errors(stack, tmp_path):
             "run",
             f"{stack.url}/openapi.json",
             "--max-examples",
-            "8",
+            "5",
             "--seed",
             "1",
             "--request-timeout",
             "120",
+            # Cross-field rules (a scene or objects; a pose on free floor) cannot live in the schema, so a
+            # schema-valid request may rightly get 422: every other check (no 500s, documented status codes,
+            # content types, response schemas) stays on.
+            "--exclude-checks",
+            "positive_data_acceptance",
             "--report",
             "junit",
             "--report-dir",

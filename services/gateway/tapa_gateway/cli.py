@@ -16,6 +16,8 @@ from collections.abc import Callable
 
 import click
 import msgspec
+from tqdm import tqdm
+
 from tapa_shared import bus, keys, plans
 from tapa_shared.config import BusConfig, ConfigError, load
 from tapa_shared.errors import TapaError
@@ -28,7 +30,6 @@ from tapa_shared.schemas import (
     PlanOptions,
     Progress,
 )
-from tqdm import tqdm
 
 from . import stack
 from .config import GatewayConfig

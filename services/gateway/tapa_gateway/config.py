@@ -19,4 +19,3 @@ class GatewayConfig:
     explore_timeout_s: float = 600.0
     plan_timeout_s: float = 120.0
     max_request_bytes: int = 256 * 1024
-    max_instruction_chars: int = 2000

@@ -12,10 +12,13 @@ from typing import Any
 
 import msgspec
 from fastapi import FastAPI, Query, Request
+from fastapi import Path as PathParam
+from fastapi.exceptions import RequestValidationError
 from fastapi.responses import FileResponse, JSONResponse, Response
 from fastapi.staticfiles import StaticFiles
 from sse_starlette.sse import EventSourceResponse
 from starlette.concurrency import run_in_threadpool
+
 from tapa_shared import bus, codec, keys
 from tapa_shared.errors import ErrorCode, TapaError
 from tapa_shared.schemas import (
@@ -29,6 +32,7 @@ from tapa_shared.schemas import (
     GatewayPlanRequest,
     MapReply,
     MapRequest,
+    Message,
     Pose,
     Progress,
     ScenesReply,
@@ -45,6 +49,7 @@ WEB_DIR = Path(__file__).parent / "web"
 
 STATUS_OF_CODE = {
     ErrorCode.MALFORMED: 400,
+    ErrorCode.UNAUTHORIZED: 401,
     ErrorCode.INVALID: 422,
     ErrorCode.VERSION: 422,
     ErrorCode.TOO_LARGE: 413,
@@ -55,28 +60,29 @@ STATUS_OF_CODE = {
     ErrorCode.BUSY: 503,
     ErrorCode.UNAVAILABLE: 503,
     ErrorCode.TIMEOUT: 504,
+    ErrorCode.BAD_IMAGE: 422,
+    ErrorCode.BAD_MODEL: 422,
+    ErrorCode.UNKNOWN_ACTION: 422,
+    ErrorCode.INTERNAL: 500,
 }
+# A code the gateway does not know came from a service behind it.
+UNKNOWN_CODE_STATUS = 502
 
 _ERROR = {
     "description": "Error",
     "content": {"application/json": {"schema": {"$ref": "#/components/schemas/ErrorReply"}}},
 }
 COMMON_ERRORS: dict[int | str, dict[str, Any]] = {
-    400: _ERROR,
-    401: _ERROR,
-    404: _ERROR,
-    413: _ERROR,
-    415: _ERROR,
-    422: _ERROR,
-    500: _ERROR,
-    503: _ERROR,
-    504: _ERROR,
+    status: _ERROR for status in (400, 401, 404, 413, 415, 422, 500, 502, 503, 504)
 }
 
 
-class ExploreBody(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
+class ExploreBody(Message):
     strategy: Strategy = "blockwise"
     params: ExploreParams = msgspec.field(default_factory=ExploreParams)
+
+
+SCENE = PathParam(..., min_length=1, max_length=64, pattern=r"^[A-Za-z0-9_.\-]+$", description="e.g. FloorPlan201")
 
 
 def _schema_ref(name: str) -> dict[str, Any]:
@@ -95,7 +101,7 @@ def _ok(name: str, status: int = 200, description: str = "OK") -> dict[int | str
 
 
 def error_response(exc: TapaError) -> JSONResponse:
-    status = STATUS_OF_CODE.get(exc.code, 500)
+    status = STATUS_OF_CODE.get(exc.code, UNKNOWN_CODE_STATUS)
     body = msgspec.to_builtins(codec.error_reply(exc))
     match = re.search(r"at `\$\.([^`]+)`", exc.message)
     if match:
@@ -115,11 +121,21 @@ def create_app(manager: JobManager, config: GatewayConfig) -> FastAPI:
     async def _tapa_error(_: Request, exc: TapaError) -> JSONResponse:
         return error_response(exc)
 
+    @app.exception_handler(RequestValidationError)
+    async def _validation_error(_: Request, exc: RequestValidationError) -> JSONResponse:
+        first = exc.errors()[0]
+        field = ".".join(str(part) for part in first.get("loc", ())[1:])
+        return error_response(
+            TapaError(ErrorCode.INVALID, f"{field or 'request'}: {first.get('msg', 'invalid')}", {"field": field})
+        )
+
     @app.middleware("http")
     async def _guard(request: Request, call_next):
         if config.api_token and request.url.path.startswith("/v1/"):
             if request.headers.get("authorization", "") != f"Bearer {config.api_token}":
-                return error_response(TapaError("unauthorized", "missing or wrong API token (Authorization: Bearer)"))
+                return error_response(
+                    TapaError(ErrorCode.UNAUTHORIZED, "missing or wrong API token (Authorization: Bearer)")
+                )
         length = request.headers.get("content-length")
         if length and length.isdigit() and int(length) > config.max_request_bytes:
             return error_response(TapaError(ErrorCode.TOO_LARGE, f"request body over {config.max_request_bytes} bytes"))
@@ -140,7 +156,8 @@ def create_app(manager: JobManager, config: GatewayConfig) -> FastAPI:
             raise TapaError(ErrorCode.MALFORMED, f"request body is not valid JSON: {exc}") from None
         if not isinstance(raw, dict):
             raise TapaError(ErrorCode.INVALID, "request body must be a JSON object")
-        raw.setdefault("v", 1)  # HTTP clients may leave the schema version out
+        if issubclass(kind, Message):
+            raw.setdefault("v", 1)  # HTTP clients may leave the schema version out
         return codec.decode(msgspec.json.encode(raw), kind, "json", config.max_request_bytes)
 
     def job_events(job: Job):
@@ -153,9 +170,13 @@ def create_app(manager: JobManager, config: GatewayConfig) -> FastAPI:
             return error_response(TapaError(final.code, final.message, final.details))
         return JSONResponse(msgspec.to_builtins(final), status_code=status)
 
+    plan_responses = _ok("GatewayPlanReply")
+    plan_responses[200]["content"]["text/event-stream"] = {}  # with ?stream=true
+    plan_responses[202] = {"description": "Accepted (?wait=false): the id and links to poll or stream"}
+
     @app.post(
         "/v1/plans",
-        responses={**_ok("GatewayPlanReply"), 202: {"description": "Accepted"}},
+        responses=plan_responses,
         openapi_extra=_body("GatewayPlanRequest"),
         summary="Plan for an instruction",
     )
@@ -228,8 +249,7 @@ def create_app(manager: JobManager, config: GatewayConfig) -> FastAPI:
         openapi_extra=_body("ExploreBody"),
         summary="Explore a scene and store its object list",
     )
-    async def explore(scene: str, request: Request):
-        _check_scene(scene)
+    async def explore(request: Request, scene: str = SCENE):
         body = await decode_body(request, ExploreBody)
         job = manager.submit(ExploreRequest(scene=scene, strategy=body.strategy, params=body.params))
         return await finish(job)
@@ -239,8 +259,7 @@ def create_app(manager: JobManager, config: GatewayConfig) -> FastAPI:
         responses={200: {"description": "The latest object list"}, **COMMON_ERRORS},
         summary="The latest stored object list of a scene",
     )
-    async def scene_objects(scene: str):
-        _check_scene(scene)
+    async def scene_objects(scene: str = SCENE):
         stored = manager.store.latest_scene_objects(scene)
         if stored is None:
             raise TapaError(ErrorCode.NOT_FOUND, f"no object list stored for {scene} yet: explore it first")
@@ -259,8 +278,7 @@ def create_app(manager: JobManager, config: GatewayConfig) -> FastAPI:
         responses={200: {"description": "Ground-truth object types"}, **COMMON_ERRORS},
         summary="Ground-truth object types of a scene (evaluation and display only)",
     )
-    async def scene_truth(scene: str):
-        _check_scene(scene)
+    async def scene_truth(scene: str = SCENE):
         manager.require("sim")
         reply = await run_in_threadpool(bus.request, session, keys.sim_truth(scene), TruthRequest(), TruthReply, 10.0)
         return JSONResponse(
@@ -272,8 +290,7 @@ def create_app(manager: JobManager, config: GatewayConfig) -> FastAPI:
         responses={200: {"description": "Top-down map", "content": {"image/png": {}}}, **COMMON_ERRORS},
         summary="Map with the last exploration's poses",
     )
-    async def scene_map(scene: str):
-        _check_scene(scene)
+    async def scene_map(scene: str = SCENE):
         manager.require("sim")
         stored = manager.store.latest_scene_objects(scene)
         poses = msgspec.convert(stored.explore.get("poses", []), list[Pose]) if stored else []
@@ -288,13 +305,12 @@ def create_app(manager: JobManager, config: GatewayConfig) -> FastAPI:
         summary="The camera view at a pose",
     )
     async def scene_view(
-        scene: str,
+        scene: str = SCENE,
         x: float = Query(..., ge=-100, le=100),
         z: float = Query(..., ge=-100, le=100),
         rotation: float = Query(0.0, ge=-360, le=720),
         horizon: float = Query(0.0, ge=-90, le=90),
     ):
-        _check_scene(scene)
         manager.require("sim")
         request = FrameRequest(
             pose=Pose(x=x, z=z, rotation=rotation, horizon=horizon),
@@ -328,16 +344,11 @@ def create_app(manager: JobManager, config: GatewayConfig) -> FastAPI:
             [GatewayPlanRequest, GatewayPlanReply, ExploreBody, ExploreReply, ScenesReply, ErrorReply, Progress],
             ref_template="#/components/schemas/{name}",
         )
+        for name in ("GatewayPlanRequest", "ExploreBody"):  # clients may leave the type tag out
+            defs[name]["required"] = [f for f in defs[name].get("required", []) if f != "type"]
         schema.setdefault("components", {}).setdefault("schemas", {}).update(defs)
         app.openapi_schema = schema
         return schema
 
     app.openapi = openapi  # type: ignore[method-assign]
     return app
-
-
-def _check_scene(scene: str) -> None:
-    try:
-        keys.check_chunk(scene, "scene")
-    except ValueError as exc:
-        raise TapaError(ErrorCode.INVALID, str(exc)) from None

@@ -17,6 +17,7 @@ from dataclasses import dataclass, field
 
 import msgspec
 import zenoh
+
 from tapa_shared import bus, keys
 from tapa_shared.errors import ErrorCode, TapaError
 from tapa_shared.schemas import (
@@ -114,18 +115,9 @@ class JobManager:
         return job
 
     def _check_plan_request(self, request: GatewayPlanRequest) -> None:
-        if not request.instruction.strip():
-            raise TapaError(ErrorCode.INVALID, "instruction is empty: say what the robot should do")
-        if len(request.instruction) > self.config.max_instruction_chars:
-            raise TapaError(
-                ErrorCode.INVALID,
-                f"instruction has {len(request.instruction)} characters, more than the limit of "
-                f"{self.config.max_instruction_chars}",
-            )
+        # The schema bounds each field; what spans fields is checked here.
         if request.objects is None and request.scene is None:
             raise TapaError(ErrorCode.INVALID, "give a 'scene' to explore or an 'objects' list to plan with")
-        if request.objects is not None and not request.objects:
-            raise TapaError(ErrorCode.INVALID, "'objects' is empty: give at least one object or a scene instead")
 
     def get(self, job_id: str) -> Job | None:
         with self._lock:

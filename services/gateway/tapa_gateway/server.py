@@ -7,6 +7,7 @@ import sys
 
 import click
 import uvicorn
+
 from tapa_shared import bus
 from tapa_shared.config import BusConfig, ConfigError, load
 from tapa_shared.errors import TapaError

@@ -18,6 +18,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import psutil
+
 from tapa_shared import bus
 from tapa_shared.config import BusConfig
 from tapa_shared.errors import ErrorCode, TapaError

@@ -65,6 +65,8 @@ STATUS_OF_CODE = {
     ErrorCode.UNKNOWN_ACTION: 422,
     ErrorCode.INTERNAL: 500,
 }
+# Part of the room itself, never a detection target (the simulator's vocabulary leaves it out too).
+STRUCTURAL = {"Floor"}
 # A code the gateway does not know came from a service behind it.
 UNKNOWN_CODE_STATUS = 502
 
@@ -282,7 +284,7 @@ def create_app(manager: JobManager, config: GatewayConfig) -> FastAPI:
         manager.require("sim")
         reply = await run_in_threadpool(bus.request, session, keys.sim_truth(scene), TruthRequest(), TruthReply, 10.0)
         return JSONResponse(
-            {"scene": scene, "room": reply.room, "types": sorted({o.object_type for o in reply.objects})}
+            {"scene": scene, "room": reply.room, "types": sorted({o.object_type for o in reply.objects} - STRUCTURAL)}
         )
 
     @app.get(

@@ -13,10 +13,12 @@ Everything runs in-process with the default model (SmolLM2-135M Q4_1) and real l
   (instruction, object list) pairs of benchmarks/data/planner_pairs.json, for grammar on/off
   x prefix cache on/off, the four configurations interleaved pair by pair so that all see
   the same machine load;
-- (not with --quick) plan shape with 0, 1 and 2 built-in few-shot examples: share of plans
+- plan shape with 0, 1 and 2 built-in few-shot examples (grammar on): share of plans
   that end with Done, steps per plan, share of steps whose text names one of its targets.
 
-The machine is shared: numbers are medians and ratios; load averages are recorded.
+The machine is shared: numbers are medians and ratios; load averages are recorded, and so is
+the CPU time per plan (cpu_s, all threads: llama.cpp's threads wait passively, so it is the
+work itself, which a loaded machine stretches in wall time but hardly changes).
 Writes benchmarks/results/planner.json.
 """
 
@@ -155,7 +157,7 @@ def report(r: dict) -> None:
         f"({raw['decode_vs_bound']:.0%} of bound), under the grammar {raw['decode_grammar_tokens_per_s']:.1f} "
         f"tok/s ({raw['decode_grammar_vs_bound']:.0%})"
     )
-    cols = ("p50 s", "p95 s", "1st step", "prompt", "tok/s", "steps", "done")
+    cols = ("p50 s", "p95 s", "1st step", "prompt", "tok/s", "steps", "cpu s", "done")
     print(f"  {'config':20}" + "".join(f"{c:>9}" for c in cols))
     for name, x in r["latency"].items():
         values = (
@@ -165,6 +167,7 @@ def report(r: dict) -> None:
             x["prompt_s_p50"],
             x["decode_tokens_per_s_p50"],
             x["steps_p50"],
+            x.get("cpu_s_p50", float("nan")),
         )
         print(f"  {name:20}" + "".join(f"{v:9.2f}" for v in values) + f"{x['done_share']:9.0%}")
     speedup = r["prefix_cache_speedup"]
@@ -178,7 +181,8 @@ def report(r: dict) -> None:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--quick", action="store_true", help="10 pairs, 2 repeats, no few-shot study")
+    ap.add_argument("--quick", action="store_true", help="10 pairs (all rooms), 2 repeats of the raw speeds")
+    ap.add_argument("--no-few-shot", action="store_true", help="skip the few-shot 0/1 study")
     ap.add_argument("--threads", type=int, default=2, help="llama.cpp threads (the machine has 2 cores)")
     ap.add_argument("--pairs", type=int, help="use the first N pairs")
     ap.add_argument("--max-tokens", type=int, default=256)
@@ -206,19 +210,21 @@ def main() -> None:
     replies: dict[str, list[PlanReply]] = {name: [] for name in CONFIGS}
     per_config = {name: requests(pairs, rooms, args.max_tokens, g) for name, (g, _) in CONFIGS.items()}
     default.warm()
+    cpu: dict[str, list[float]] = {name: [] for name in CONFIGS}
     for n in range(len(pairs)):
         for name in CONFIGS:  # interleaved: every configuration sees the same load
+            started = time.process_time()
             replies[name].append(planners[name].plan(per_config[name][n]))
+            cpu[name].append(time.process_time() - started)
         print(f"  pair {n + 1}/{len(pairs)}: {replies['grammar+cache'][-1].timings['total_s']:.2f} s", flush=True)
-    latency = {name: summary(r) for name, r in replies.items()}
+    latency = {name: summary(r) | {"cpu_s_p50": statistics.median(cpu[name])} for name, r in replies.items()}
     cache_speedup = {
         "first_step": latency["grammar, no cache"]["first_step_s_p50"] / latency["grammar+cache"]["first_step_s_p50"],
         "prompt": latency["grammar, no cache"]["prompt_s_p50"] / latency["grammar+cache"]["prompt_s_p50"],
     }
 
-    few_shot = {}
-    if not args.quick:
-        few_shot["2"] = latency["grammar+cache"]
+    few_shot = {"2": latency["grammar+cache"]}
+    if not args.no_few_shot:
         for k in (0, 1):
             planner = Planner(PlannerConfig(n_threads=args.threads, few_shot=k, request_timeout_s=600), model)
             planner.warm()

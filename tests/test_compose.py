@@ -6,6 +6,7 @@ import subprocess
 
 import pytest
 import yaml
+
 from tapatest import ROOT, VENV_BIN
 
 COMPOSE = ROOT / "compose.yaml"

@@ -12,6 +12,7 @@ import json
 
 import numpy as np
 import pytest
+
 from tapa_shared.errors import TapaError
 from tapa_sim.metadata import ROOM_GROUPS, source_path
 

@@ -6,6 +6,7 @@ import json
 import subprocess
 
 from PIL import Image
+
 from tapatest import VENV_BIN
 
 TAPA_SIM = str(VENV_BIN / "tapa-sim")

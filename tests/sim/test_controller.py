@@ -6,6 +6,7 @@ import math
 
 import numpy as np
 import pytest
+
 from tapa_sim import Controller
 from tapa_sim.config import SimSettings
 from tapa_sim.metadata import catalog

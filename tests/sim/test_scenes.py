@@ -6,6 +6,7 @@ import collections
 import json
 
 import pytest
+
 from tapa_sim import metadata
 from tapa_sim.geometry import Navigation
 from tapa_sim.metadata import ROOM_GROUPS, catalog, load_scenes

@@ -9,6 +9,7 @@ import msgspec
 import numpy as np
 import pytest
 import zenoh
+
 from tapa_shared import codec, keys
 from tapa_shared.bus import request
 from tapa_shared.errors import TapaError

@@ -15,6 +15,7 @@ from collections.abc import Callable
 from typing import Any
 
 import numpy as np
+
 from tapa_shared.errors import ErrorCode, TapaError
 
 from .backends import Start

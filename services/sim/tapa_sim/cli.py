@@ -8,6 +8,7 @@ import sys
 from pathlib import Path
 
 import click
+
 from tapa_shared.bus import setup_logging
 from tapa_shared.config import BusConfig, ConfigError, load
 from tapa_shared.errors import TapaError

@@ -24,6 +24,7 @@ import math
 from typing import Any
 
 import numpy as np
+
 from tapa_shared.errors import TapaError
 
 from .config import SimSettings

@@ -22,6 +22,7 @@ import logging
 
 import msgspec
 from PIL import Image as PILImage
+
 from tapa_shared import keys
 from tapa_shared.bus import Service
 from tapa_shared.config import BusConfig

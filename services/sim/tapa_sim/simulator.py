@@ -14,6 +14,7 @@ from collections import OrderedDict
 from dataclasses import dataclass
 
 import numpy as np
+
 from tapa_shared.errors import ErrorCode, TapaError
 
 from .config import SimSettings

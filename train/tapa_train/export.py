@@ -115,6 +115,23 @@ def _card(dst: Path, kind: str, adapter: Path, pairs: dict) -> Path:
     return path
 
 
+def base_config_dir(adapter: Path, tmp: Path) -> Path:
+    """A folder with the base model's config.json naming its architecture (the converter needs it;
+    a model loaded from GGUF has none, so it is derived from ``model_type``)."""
+    from transformers.models.auto.modeling_auto import MODEL_FOR_CAUSAL_LM_MAPPING_NAMES
+
+    config = json.loads((adapter / "base" / "config.json").read_text())
+    if not config.get("architectures"):
+        arch = MODEL_FOR_CAUSAL_LM_MAPPING_NAMES.get(config.get("model_type", ""))
+        if arch is None:
+            raise ExportError(f"cannot tell the architecture of model_type {config.get('model_type')!r}")
+        config["architectures"] = [arch]
+    folder = tmp / "base"
+    folder.mkdir()
+    (folder / "config.json").write_text(json.dumps(config, indent=2))
+    return folder
+
+
 def export_lora(adapter: str | os.PathLike, dst: str | os.PathLike, outtype: str = "f16") -> Path:
     """A GGUF LoRA adapter for ``llama_cpp.Llama(model_path=base, lora_path=dst)``."""
     adapter, dst = Path(adapter), Path(dst)
@@ -128,7 +145,7 @@ def export_lora(adapter: str | os.PathLike, dst: str | os.PathLike, outtype: str
             tools,
             tools / "convert_lora_to_gguf.py",
             "--base",
-            str(adapter / "base"),
+            str(base_config_dir(adapter, Path(tmp))),
             "--outtype",
             outtype,
             "--outfile",

@@ -132,8 +132,13 @@ class Stack:
             self.start(f"detector.{n + 1}", f"det{n + 1}")
         session = session_factory()
         try:
-            for service, count in (("sim", 1), ("explorer", 1), ("planner", 1), ("gateway", 1),
-                                   ("detector", self.detectors)):
+            for service, count in (
+                ("sim", 1),
+                ("explorer", 1),
+                ("planner", 1),
+                ("gateway", 1),
+                ("detector", self.detectors),
+            ):
                 try:
                     wait_alive(session, service, count, timeout=120)
                 except TimeoutError as exc:

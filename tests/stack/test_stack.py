@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import signal
+import subprocess
+import sys
 import time
 
 import psutil
@@ -21,7 +23,7 @@ from tapa_shared.schemas import (
     ScenesReply,
     ScenesRequest,
 )
-from tapatest import Stack, wait_alive, wait_until
+from tapatest import ROOT, Stack, wait_alive, wait_until
 
 
 @pytest.fixture(scope="module")
@@ -64,6 +66,15 @@ def test_second_plan_reuses_the_stored_object_list(client):
     reply = bus.request(client, keys.GATEWAY_PLAN, request, GatewayPlanReply, timeout=300, on_progress=progress.append)
     assert reply.explore is None and "exploring" not in {p.stage for p in progress}
     assert "objects" in {p.stage for p in progress}
+
+
+def test_the_readme_client_snippet_gets_a_plan(stack):
+    readme = (ROOT / "README.md").read_text()
+    snippet = readme.split("## Getting a plan from Zenoh", 1)[1].split("```python\n", 1)[1].split("```", 1)[0]
+    code = snippet.replace("tcp/127.0.0.1:7447", stack.endpoint)
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0, out.stderr
+    assert "'action'" in out.stdout and "'targets'" in out.stdout
 
 
 def test_a_killed_service_rejoins_without_restarting_the_others(stack, client):

@@ -62,7 +62,8 @@ def run(samples: Iterable[Sample], report: Report, max_steps: int = MAX_STEPS) -
         report.seen += 1
         failed = check(sample, max_steps)
         if failed:
-            report.drop(*failed, sample)
+            rule, why = failed
+            report.drop(rule, sample, why)
             continue
         fingerprint = hashlib.sha1(f"{sample.instruction.casefold()}\0{sample.input}".encode()).hexdigest()
         if fingerprint in seen:

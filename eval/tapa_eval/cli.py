@@ -160,6 +160,9 @@ def _run_one(
         verdicts, timings, images = run(ready, source, planner, remote, tick)
     finally:
         bar.close()
+    errors = {v.error for v in verdicts if v.error}
+    if errors and all(v.error for v in verdicts):
+        click.echo(f"{label}: warning: no task got a plan; e.g. {sorted(errors)[0]}", err=True)
     info = RunInfo(
         label=label,
         tasks=tasks_path,

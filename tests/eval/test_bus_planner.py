@@ -63,3 +63,5 @@ def test_compare_grammar_off_and_no_object_list(planner, tmp_path):
     assert "| truth-nogrammar |" in table and "| none |" in table
     none = json.loads((tmp_path / "none" / "results.json").read_text())
     assert none["run"]["objects"] == "none" and none["run"]["planner"] == "planner (no grammar)"
+    # The planner may refuse an empty list (it does today: `invalid`); that is each task's error, not a crash.
+    assert all(t["plan_length"] > 0 or t["error"] for t in none["tasks"])

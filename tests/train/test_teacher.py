@@ -43,7 +43,8 @@ def server(tmp_path_factory):
 
 
 def lists(n: int):
-    return list(augment.expand(80, seed=0))[:: 80 // n][:n]
+    """The first n of a fixed spread of lists over the room types (lists(3) is a prefix of lists(4))."""
+    return list(augment.expand(80, seed=0))[::20][:n]
 
 
 def test_teacher_end_to_end_and_resume(server, tmp_path):

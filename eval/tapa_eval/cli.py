@@ -426,6 +426,7 @@ def report_cmd(results_files, out) -> None:
         out_dir.mkdir(parents=True, exist_ok=True)
         (out_dir / "comparison.md").write_text(report.comparison_markdown(runs, runs[0].run.tasks))
         (out_dir / "comparison.png").write_bytes(report.chart(runs, "TaPA-Bench comparison"))
+        (out_dir / "latency.md").write_text(report.latency_markdown(runs))
     click.echo(f"wrote {out_dir}", err=True)
 
 

@@ -198,12 +198,14 @@ def comparison_markdown(runs: Sequence[Results], tasks: str) -> str:
             _pct(r.summary.counterfactual_rate),
             _pct(r.summary.executable_rate),
             _pct(r.summary.goal_condition_rate),
+            _pct(r.summary.error_rate),
             f"{r.summary.mean_plan_length:.2f}",
             f"{r.summary.mean_images:.1f}" if r.summary.mean_images else "–",
             str(r.summary.n_tasks),
         ]
         for r in runs
     ]
-    header = ["run", "objects", "halluc. %", "counterf. %", "exec. %", "goals %", "steps", "images", "tasks"]
+    header = ["run", "objects", "halluc. %", "counterf. %", "exec. %", "goals %", "no plan %", "steps", "images"]
+    header.append("tasks")
     lines += _table(header, rows)
     return "\n".join([*lines, "", "Latency: `latency.md`.", ""])

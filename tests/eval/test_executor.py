@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import pytest
-from minis import kitchen, obj
+from evalminis import kitchen, obj
 
 from tapa_eval.aliases import resolve
 from tapa_eval.executor import World

@@ -3,9 +3,9 @@
 from __future__ import annotations
 
 import pytest
+from evalminis import kitchen, obj
 from hypothesis import given, settings
 from hypothesis import strategies as st
-from minis import kitchen, obj
 
 from tapa_eval.aliases import ALIASES, KNOWN_TYPES, resolve
 from tapa_eval.judge import judge

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from minis import kitchen
+from evalminis import kitchen
 
 from tapa_eval import report
 from tapa_eval.judge import judge

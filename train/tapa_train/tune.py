@@ -208,6 +208,12 @@ def train(cfg: TuneConfig) -> dict:
     device = pick_device(cfg)
     amp_dtype = pick_dtype(cfg, device)
     torch.manual_seed(cfg.seed)
+    dataset_sha256 = file_hash(cfg.dataset)
+    ckpt = latest_checkpoint(out)
+    if ckpt is not None:  # fail fast, before loading any model
+        previous = json.loads((ckpt / "state.json").read_text())
+        if previous["meta"]["dataset_sha256"] != dataset_sha256:
+            raise TuneError(f"{ckpt} was trained on another dataset; use a fresh --out or delete {out}")
 
     model, tokenizer, base_path = base_model.load(cfg.base)
     train_data, val_data, data_stats = load_data(cfg, tokenizer)
@@ -237,7 +243,7 @@ def train(cfg: TuneConfig) -> dict:
     meta = {
         "base": str(base_path),
         "dataset": str(cfg.dataset),
-        "dataset_sha256": file_hash(cfg.dataset),
+        "dataset_sha256": dataset_sha256,
         "prompt_version": PROMPT_VERSION,
         "config": dataclasses.asdict(cfg),
         "data": data_stats,
@@ -247,11 +253,7 @@ def train(cfg: TuneConfig) -> dict:
     }
     state = {"step": 0, "best_val": None, "best_step": None, "bad_evals": 0, "stopped_early": False, "tokens": 0}
     log_path = out / "log.jsonl"
-    ckpt = latest_checkpoint(out)
     if ckpt is not None:
-        previous = json.loads((ckpt / "state.json").read_text())
-        if previous["meta"]["dataset_sha256"] != meta["dataset_sha256"]:
-            raise TuneError(f"{ckpt} was trained on another dataset; use a fresh --out or delete {out}")
         set_peft_model_state_dict(model, load_file(ckpt / "adapter.safetensors", device=str(device)))
         opt.load_state_dict(torch.load(ckpt / "optimizer.pt", map_location=device, weights_only=True))
         sched.load_state_dict(torch.load(ckpt / "scheduler.pt", weights_only=True))

@@ -33,7 +33,7 @@ $(STAMP): constraints.txt requirements-dev.txt $(PYPROJECTS)
 demo: $(STAMP)
 	$(BIN)/tapa down >/dev/null 2>&1 || true
 	$(BIN)/tapa up
-	$(BIN)/tapa plan "I want to watch TV" --scene FloorPlan201 --progress; rc=$$?; $(BIN)/tapa down; exit $$rc
+	$(BIN)/tapa --progress plan "I want to watch TV" --scene FloorPlan201; rc=$$?; $(BIN)/tapa down; exit $$rc
 
 lint: $(STAMP)
 	$(BIN)/ruff check .

@@ -7,7 +7,7 @@ import dataclasses
 import msgspec
 import numpy as np
 import pytest
-from frames import KITCHEN, request
+from detectortest import KITCHEN, request
 
 from tapa_detector.backends.mask import CONFUSABLE
 from tapa_detector.config import DetectorConfig

@@ -12,7 +12,7 @@ import subprocess
 
 import numpy as np
 import pytest
-from frames import KITCHEN
+from detectortest import KITCHEN
 
 from tapa_detector.config import DetectorConfig
 from tapa_detector.service import Detector

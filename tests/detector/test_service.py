@@ -9,7 +9,7 @@ from concurrent.futures import ThreadPoolExecutor
 import msgspec
 import numpy as np
 import pytest
-from frames import request
+from detectortest import request
 
 from tapa_explorer.dispatch import ReplicaPool
 from tapa_shared import bus, keys

@@ -2,18 +2,10 @@
 
 from __future__ import annotations
 
-import sys
-from pathlib import Path
-
 import pytest
 
 from tapa_eval.remote import Remote
 from tapatest import VENV_BIN, Processes, bus_env, wait_alive
-
-# The hand-made scenes (evalminis.py) sit beside the tests; with --import-mode=importlib pytest does
-# not put a test folder on sys.path, so this conftest (loaded before the test modules) does.
-if str(Path(__file__).parent) not in sys.path:
-    sys.path.append(str(Path(__file__).parent))
 
 
 @pytest.fixture(scope="module")

@@ -1,4 +1,4 @@
-"""Synthetic frames for detector tests: an RGB image plus an instance mask of rectangles."""
+"""Frames and requests for the detector tests (importable as ``detectortest``)."""
 
 from __future__ import annotations
 

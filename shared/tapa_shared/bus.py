@@ -137,7 +137,10 @@ def request(
             if on_progress:
                 on_progress(item)
         else:
+            # Return at the first final reply: waiting for the query to close would also wait out a
+            # second matching queryable that died mid-query (the full timeout).
             final = item
+            break
     if final is None:
         raise TapaError(ErrorCode.INTERNAL, f"{key} sent progress but no final reply")
     return final

@@ -9,7 +9,7 @@ import pytest
 
 from tapa_shared import bus
 from tapa_shared.config import BusConfig, RouterConfig
-from tapatest import Processes, free_port
+from tapatest import Processes, Stack, free_port
 
 
 @pytest.fixture(scope="session")
@@ -38,3 +38,20 @@ def processes(tmp_path: Path) -> Iterator[Processes]:
     procs = Processes(tmp_path)
     yield procs
     procs.stop_all()
+
+
+@pytest.fixture(scope="module")
+def stack(tmp_path_factory) -> Iterator[Stack]:
+    """The whole stack (own router, every service, gateway HTTP) as real processes, one per test module."""
+    s = Stack(tmp_path_factory.mktemp("stack"))
+    s.start_all(lambda: bus.open_session(BusConfig(connect=[s.endpoint], connect_timeout_s=30), "test"))
+    yield s
+    s.stop()
+
+
+@pytest.fixture
+def client(stack: Stack):
+    """A Zenoh session on the module's stack."""
+    session = bus.open_session(BusConfig(connect=[stack.endpoint], connect_timeout_s=10), "test-client")
+    yield session
+    session.close()

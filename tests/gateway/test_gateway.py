@@ -21,25 +21,10 @@ from tapa_shared.schemas import (
     SceneObjectsReply,
     SceneObjectsRequest,
 )
-from tapatest import VENV_BIN, Stack, free_port, wait_alive, wait_until
+from tapatest import VENV_BIN, free_port, wait_alive, wait_until
 
 LIVING = ["Television", "RemoteControl", "Sofa", "FloorLamp", "CoffeeTable"]
 FAST = {"max_tokens": 96}
-
-
-@pytest.fixture(scope="module")
-def stack(tmp_path_factory):
-    s = Stack(tmp_path_factory.mktemp("gateway"))
-    s.start_all(lambda: bus.open_session(BusConfig(connect=[s.endpoint], connect_timeout_s=30), "test"))
-    yield s
-    s.stop()
-
-
-@pytest.fixture
-def client(stack):
-    session = bus.open_session(BusConfig(connect=[stack.endpoint], connect_timeout_s=10), "test-client")
-    yield session
-    session.close()
 
 
 @pytest.fixture

@@ -9,9 +9,7 @@ import httpx
 import pytest
 from openapi_spec_validator import validate
 
-from tapa_shared import bus
-from tapa_shared.config import BusConfig
-from tapatest import ARTIFACTS, VENV_BIN, Stack
+from tapatest import ARTIFACTS, VENV_BIN
 
 CHROMIUM = shutil.which("chromium") or "/usr/bin/chromium"
 BROWSER_ARGS = [
@@ -24,14 +22,6 @@ BROWSER_ARGS = [
     "--no-first-run",
     "--disable-quic",
 ]
-
-
-@pytest.fixture(scope="module")
-def stack(tmp_path_factory):
-    s = Stack(tmp_path_factory.mktemp("web"))
-    s.start_all(lambda: bus.open_session(BusConfig(connect=[s.endpoint], connect_timeout_s=30), "test"))
-    yield s
-    s.stop()
 
 
 def test_openapi_schema_is_valid(stack):

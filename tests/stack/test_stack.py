@@ -8,10 +8,8 @@ import sys
 import time
 
 import psutil
-import pytest
 
 from tapa_shared import bus, keys
-from tapa_shared.config import BusConfig
 from tapa_shared.plans import PERSON
 from tapa_shared.schemas import (
     GatewayPlanReply,
@@ -23,22 +21,7 @@ from tapa_shared.schemas import (
     ScenesReply,
     ScenesRequest,
 )
-from tapatest import ROOT, Stack, wait_alive, wait_until
-
-
-@pytest.fixture(scope="module")
-def stack(tmp_path_factory):
-    s = Stack(tmp_path_factory.mktemp("stack"))
-    s.start_all(lambda: bus.open_session(BusConfig(connect=[s.endpoint], connect_timeout_s=30), "test"))
-    yield s
-    s.stop()
-
-
-@pytest.fixture
-def client(stack):
-    session = bus.open_session(BusConfig(connect=[stack.endpoint], connect_timeout_s=10), "test-client")
-    yield session
-    session.close()
+from tapatest import ROOT, wait_alive, wait_until
 
 
 def test_plan_for_a_scene_names_only_listed_objects(client):

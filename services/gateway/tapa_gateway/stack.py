@@ -95,6 +95,20 @@ def first_exit(log_path: Path) -> str | None:
     return f"{match.group(1)} exited with code {match.group(2)}" if match else None
 
 
+def _exited(paths: StackPaths) -> str:
+    return f"{first_exit(paths.log) or 'a process exited'}, so honcho stopped the rest"
+
+
+def _not_up(paths: StackPaths, missing: list[str], why: str) -> TapaError:
+    names = f": missing {', '.join(missing)}" if missing else ""
+    return TapaError(
+        ErrorCode.UNAVAILABLE,
+        f"stack did not come up, {why}{names}. Log: {paths.log} (lines prefixed with the service name)"
+        f"\n--- last lines ---\n{_tail(paths.log)}",
+        {"missing": missing, "log": str(paths.log)},
+    )
+
+
 def _tail(path: Path, lines: int = 20) -> str:
     try:
         return "\n".join(path.read_text(errors="replace").splitlines()[-lines:])
@@ -138,7 +152,9 @@ def up(
             try:
                 session = bus.open_session(BusConfig(**{**bus_cfg.__dict__, "connect_timeout_s": 2.0}), "tapa up")
             except TapaError:
-                if proc.poll() is not None or time.monotonic() > deadline:
+                if proc.poll() is not None:  # it failed before the router was even reachable
+                    raise _not_up(paths, [], _exited(paths)) from None
+                if time.monotonic() > deadline:
                     raise
         live = bus.LiveSet(session)
         counts: dict[str, int] = {}
@@ -156,15 +172,10 @@ def up(
             if proc.poll() is not None or time.monotonic() > deadline:
                 missing = [f"{s} ({counts.get(s, 0)}/{n})" for s, n in want.items() if counts.get(s, 0) < n]
                 if proc.poll() is not None:
-                    why = f"{first_exit(paths.log) or 'a process exited'}, so honcho stopped the rest"
+                    why = _exited(paths)
                 else:
                     why = f"not alive after {timeout:g} s"
-                raise TapaError(
-                    ErrorCode.UNAVAILABLE,
-                    f"stack did not come up, {why}: missing {', '.join(missing)}. "
-                    f"Log: {paths.log} (lines prefixed with the service name)\n--- last lines ---\n{_tail(paths.log)}",
-                    {"missing": missing, "log": str(paths.log)},
-                )
+                raise _not_up(paths, missing, why)
         result = UpResult(pid=proc.pid, log=str(paths.log))
         for s in want:
             result.alive[s] = live.instances(s)

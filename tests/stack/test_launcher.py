@@ -53,5 +53,5 @@ def test_up_names_the_service_that_did_not_come_up(tmp_path):
     env = _env(tmp_path, TAPA_PLANNER_MODEL_PATH=str(tmp_path / "missing.gguf"))
     up = _tapa(["up", "--timeout", "60"], env)
     assert up.returncode == 1
-    assert "planner" in up.stderr and str(tmp_path / "run" / "stack.log") in up.stderr
+    assert "planner.1 exited with code 1" in up.stderr and str(tmp_path / "run" / "stack.log") in up.stderr
     assert not os.path.exists(tmp_path / "run" / "stack.pid"), "a failed 'up' must not leave a stack behind"

@@ -91,7 +91,7 @@ def first_exit(log_path: Path) -> str | None:
         text = log_path.read_text(errors="replace")
     except FileNotFoundError:
         return None
-    match = re.search(r"system \| (\S+) stopped \(rc=(-?\d+)\)", text)
+    match = re.search(r"system\s+\|\s+(\S+) stopped \(rc=(-?\d+)\)", text)
     return f"{match.group(1)} exited with code {match.group(2)}" if match else None
 
 

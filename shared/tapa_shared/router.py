@@ -10,7 +10,8 @@ import click
 import zenoh
 
 from .bus import open_router, setup_logging
-from .config import ConfigError, RouterConfig, load
+from .cli import load_config
+from .config import RouterConfig
 
 log = logging.getLogger("tapa.router")
 
@@ -31,17 +32,14 @@ def main(
 ) -> None:
     """Run the Zenoh router every TaPA service connects to (loopback by default)."""
     setup_logging(verbose)
-    try:
-        cfg = load(
-            RouterConfig,
-            "router",
-            config_path,
-            listen=list(listen) or None,
-            acl_file=acl_file,
-            credentials_file=credentials_file,
-        )
-    except ConfigError as exc:
-        raise click.UsageError(str(exc)) from None
+    cfg = load_config(
+        RouterConfig,
+        "router",
+        config_path,
+        listen=list(listen) or None,
+        acl_file=acl_file,
+        credentials_file=credentials_file,
+    )
     stop = threading.Event()
     for sig in (signal.SIGTERM, signal.SIGINT):
         signal.signal(sig, lambda *_: stop.set())

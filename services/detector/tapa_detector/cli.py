@@ -8,7 +8,8 @@ import sys
 import click
 
 from tapa_shared.bus import setup_logging
-from tapa_shared.config import BusConfig, ConfigError, load
+from tapa_shared.cli import load_config
+from tapa_shared.config import BusConfig
 from tapa_shared.errors import TapaError
 
 from .config import BACKENDS, MODEL_BACKENDS, DetectorConfig
@@ -17,10 +18,7 @@ _CONTEXT = {"help_option_names": ["-h", "--help"]}
 
 
 def _config(config_path: str | None, **overrides) -> DetectorConfig:
-    try:
-        config = load(DetectorConfig, "detector", config_path, **overrides)
-    except ConfigError as exc:
-        raise click.UsageError(str(exc)) from None
+    config = load_config(DetectorConfig, "detector", config_path, **overrides)
     if config.backend not in BACKENDS:
         raise click.UsageError(f"unknown backend {config.backend!r}: choose one of {', '.join(BACKENDS)}")
     return config
@@ -41,10 +39,7 @@ def serve(config_path, backend, model_dir, instance, verbose) -> None:
     """Serve tapa/detector/<instance>/detect until SIGTERM; scale by starting more replicas."""
     setup_logging(verbose)
     config = _config(config_path, backend=backend, model_dir=model_dir, instance=instance)
-    try:
-        bus = load(BusConfig, "bus", config_path)
-    except ConfigError as exc:
-        raise click.UsageError(str(exc)) from None
+    bus = load_config(BusConfig, "bus", config_path)
     from .service import serve as run_service
 
     try:

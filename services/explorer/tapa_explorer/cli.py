@@ -8,7 +8,8 @@ import sys
 import click
 
 from tapa_shared.bus import setup_logging
-from tapa_shared.config import BusConfig, ConfigError, load
+from tapa_shared.cli import load_config
+from tapa_shared.config import BusConfig
 from tapa_shared.errors import TapaError
 
 from .config import ExplorerConfig
@@ -17,10 +18,7 @@ _CONTEXT = {"help_option_names": ["-h", "--help"]}
 
 
 def _configs(config_path: str | None, **overrides) -> tuple[ExplorerConfig, BusConfig]:
-    try:
-        return load(ExplorerConfig, "explorer", config_path, **overrides), load(BusConfig, "bus", config_path)
-    except ConfigError as exc:
-        raise click.UsageError(str(exc)) from None
+    return load_config(ExplorerConfig, "explorer", config_path, **overrides), load_config(BusConfig, "bus", config_path)
 
 
 @click.group(context_settings=_CONTEXT)

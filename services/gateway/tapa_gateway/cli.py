@@ -19,7 +19,8 @@ import msgspec
 from tqdm import tqdm
 
 from tapa_shared import bus, keys, plans
-from tapa_shared.config import BusConfig, ConfigError, load
+from tapa_shared.cli import load_config
+from tapa_shared.config import BusConfig
 from tapa_shared.errors import TapaError
 from tapa_shared.schemas import (
     ExploreParams,
@@ -39,10 +40,7 @@ CONTEXT = {"help_option_names": ["-h", "--help"]}
 
 
 def _bus(ctx: click.Context) -> BusConfig:
-    try:
-        return load(BusConfig, "bus", ctx.obj.get("config"))
-    except ConfigError as exc:
-        raise click.UsageError(str(exc)) from None
+    return load_config(BusConfig, "bus", ctx.obj.get("config"))
 
 
 def _fail(exc: TapaError) -> None:
@@ -314,7 +312,7 @@ def explore(
 @click.pass_context
 def history(ctx: click.Context, limit: int, db_path: str | None, as_json: bool) -> None:
     """Recent plan requests from the gateway's database (newest first)."""
-    cfg = load(GatewayConfig, "gateway", ctx.obj.get("config"), db_path=db_path)
+    cfg = load_config(GatewayConfig, "gateway", ctx.obj.get("config"), db_path=db_path)
     store = Store(cfg.db_path)
     rows = store.history(limit)
     store.close()

@@ -9,7 +9,8 @@ import click
 import uvicorn
 
 from tapa_shared import bus
-from tapa_shared.config import BusConfig, ConfigError, load
+from tapa_shared.cli import load_config
+from tapa_shared.config import BusConfig
 from tapa_shared.errors import TapaError
 
 from . import zenoh_api
@@ -35,11 +36,8 @@ def main() -> None:
 def serve(config_path: str | None, instance: str | None, port: int | None, db_path: str | None, verbose: bool) -> None:
     """Serve tapa/plan, tapa/explore, tapa/scenes/*/objects over Zenoh and the HTTP API + web page."""
     bus.setup_logging(verbose)
-    try:
-        bus_cfg = load(BusConfig, "bus", config_path)
-        cfg = load(GatewayConfig, "gateway", config_path, http_port=port, db_path=db_path)
-    except ConfigError as exc:
-        raise click.UsageError(str(exc)) from None
+    bus_cfg = load_config(BusConfig, "bus", config_path)
+    cfg = load_config(GatewayConfig, "gateway", config_path, http_port=port, db_path=db_path)
     store = Store(cfg.db_path)
     if (n := store.mark_interrupted()) > 0:
         log.warning("%d request(s) left unfinished by a previous gateway are now marked interrupted", n)

@@ -9,7 +9,8 @@ import click
 import msgspec
 
 from tapa_shared.bus import setup_logging
-from tapa_shared.config import BusConfig, ConfigError, load
+from tapa_shared.cli import fail, load_config
+from tapa_shared.config import BusConfig
 from tapa_shared.errors import TapaError
 from tapa_shared.plans import format_plan
 from tapa_shared.schemas import PlanRequest
@@ -17,17 +18,6 @@ from tapa_shared.schemas import PlanRequest
 from .config import PlannerConfig
 
 log = logging.getLogger("tapa.planner")
-
-
-def _config(path: str | None, **overrides) -> PlannerConfig:
-    try:
-        return load(PlannerConfig, "planner", path, **overrides)
-    except ConfigError as exc:
-        raise click.UsageError(str(exc)) from None
-
-
-def _fail(exc: TapaError) -> None:
-    raise click.ClickException(f"{exc.code}: {exc.message}")
 
 
 def _config_option(f):
@@ -50,15 +40,12 @@ def serve(config_path: str | None, instance: str | None, verbose: bool) -> None:
     from .service import build_service
 
     setup_logging(verbose)
-    cfg = _config(config_path)
-    try:
-        bus = load(BusConfig, "bus", config_path)
-    except ConfigError as exc:
-        raise click.UsageError(str(exc)) from None
+    cfg = load_config(PlannerConfig, "planner", config_path)
+    bus = load_config(BusConfig, "bus", config_path)
     try:
         service, planner = build_service(bus, cfg, instance)
     except TapaError as exc:
-        _fail(exc)
+        fail(exc)
     except ValueError as exc:
         raise click.UsageError(str(exc)) from None
     log.info("planner: serving %s with %s", "tapa/planner/plan", planner.model_id)
@@ -94,7 +81,7 @@ def plan(
     from .planner import Planner
 
     setup_logging()
-    cfg = _config(config_path, model_path=model_path, lora_path=lora_path)
+    cfg = load_config(PlannerConfig, "planner", config_path, model_path=model_path, lora_path=lora_path)
     try:
         request = msgspec.convert(
             {
@@ -116,7 +103,7 @@ def plan(
         planner = Planner(cfg)
         reply = planner.plan(request, lambda step: click.echo(f"  step {step.index}: {step.text}", err=True))
     except TapaError as exc:
-        _fail(exc)
+        fail(exc)
     if as_json:
         sys.stdout.write(msgspec.json.encode(reply).decode() + "\n")
     else:

@@ -10,23 +10,13 @@ from pathlib import Path
 import click
 
 from tapa_shared.bus import setup_logging
-from tapa_shared.config import BusConfig, ConfigError, load
+from tapa_shared.cli import fail, load_config
+from tapa_shared.config import BusConfig
 from tapa_shared.errors import TapaError
 
 from .config import SimConfig
 
 log = logging.getLogger("tapa.sim")
-
-
-def _config(path: str | None) -> SimConfig:
-    try:
-        return load(SimConfig, "sim", path)
-    except ConfigError as exc:
-        raise click.UsageError(str(exc)) from None
-
-
-def _fail(exc: TapaError) -> None:
-    raise click.ClickException(f"{exc.code}: {exc.message}")
 
 
 def _config_option(f):
@@ -49,15 +39,12 @@ def serve(config_path: str | None, instance: str | None, verbose: bool) -> None:
     from .service import build_service
 
     setup_logging(verbose)
-    cfg = _config(config_path)
-    try:
-        bus = load(BusConfig, "bus", config_path)
-    except ConfigError as exc:
-        raise click.UsageError(str(exc)) from None
+    cfg = load_config(SimConfig, "sim", config_path)
+    bus = load_config(BusConfig, "bus", config_path)
     try:
         service, backend = build_service(bus, cfg, instance)
     except TapaError as exc:
-        _fail(exc)
+        fail(exc)
     except ValueError as exc:
         raise click.UsageError(str(exc)) from None
     log.info("sim: backend %s, %d scenes, LRU of %d", backend.name, len(backend.scenes()), cfg.lru_size)
@@ -74,7 +61,7 @@ def scenes(config_path: str | None, as_json: bool) -> None:
     """List the 120 scenes with their room types."""
     from .metadata import catalog
 
-    cfg = _config(config_path)
+    cfg = load_config(SimConfig, "sim", config_path)
     rows = [{"scene": s.name, "room": s.room} for s in catalog(cfg.cache_dir or None).scenes.values()]
     if as_json:
         click.echo(json.dumps(rows))
@@ -111,14 +98,14 @@ def map_(
     from .backends import BuiltinBackend
     from .drawing import draw_map
 
-    cfg = _config(config_path)
+    cfg = load_config(SimConfig, "sim", config_path)
     poses = _load_poses(poses_path)
     backend = BuiltinBackend(cfg.settings(), lru_size=1)
     try:
         reachable = [] if no_reachable else backend.reachable(scene, grid)[0]
         png = draw_map(**backend.plan(scene), reachable=reachable, poses=poses, size_px=size)
     except TapaError as exc:
-        _fail(exc)
+        fail(exc)
     finally:
         backend.close()
     Path(output).write_bytes(png)
@@ -154,7 +141,7 @@ def render(
     from .backends import BuiltinBackend
     from .drawing import png_bytes
 
-    cfg = _config(config_path)
+    cfg = load_config(SimConfig, "sim", config_path)
     backend = BuiltinBackend(cfg.settings(), lru_size=1)
     try:
         start = backend.reachable(scene, 0.25)[1]
@@ -162,7 +149,7 @@ def render(
         z = start.z if z is None else z
         frame = backend.frame(scene, x, z, rotation, horizon, width, height, fov)
     except TapaError as exc:
-        _fail(exc)
+        fail(exc)
     finally:
         backend.close()
     Path(output).write_bytes(png_bytes(frame.rgb))

@@ -185,10 +185,9 @@ def test_twenty_concurrent_clients_each_get_their_own_plan(stack):
 def test_planner_down_is_a_clear_503_not_a_hang(stack, http, client):
     stack.procs.stop("planner")
     try:
-        started = time.monotonic()
-        r = http.post("/v1/plans", json={"instruction": "Turn on the TV", "objects": LIVING})
+        # A hang would raise httpx's timeout instead of answering.
+        r = http.post("/v1/plans", json={"instruction": "Turn on the TV", "objects": LIVING}, timeout=30)
         assert r.status_code == 503 and "planner" in r.json()["message"]
-        assert time.monotonic() - started < 30
     finally:
         stack.start("planner")
         wait_alive(client, "planner", 1, timeout=120)

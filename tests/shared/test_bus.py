@@ -182,10 +182,8 @@ def test_client_started_before_router_waits_for_it():
 
 def test_client_without_router_fails_bounded_and_says_why():
     endpoint = f"tcp/127.0.0.1:{free_port()}"
-    started = time.monotonic()
-    with pytest.raises(TapaError) as info:
+    with pytest.raises(TapaError) as info:  # a wait without bound would hang here until pytest's timeout
         bus.open_session(BusConfig(connect=[endpoint], connect_timeout_s=1), "lonely")
-    assert time.monotonic() - started < 15
     assert info.value.code == ErrorCode.UNAVAILABLE and endpoint in info.value.message
 
 

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import signal
-import time
 
 import msgspec
 import numpy as np
@@ -151,6 +150,5 @@ def test_bad_input_gets_error_codes_and_service_keeps_serving(sim, session):
 
 
 def test_serve_exits_promptly_on_sigterm(sim, session):
-    started = time.monotonic()
+    # stop() SIGKILLs after the timeout, which would make the exit code -9, not 0.
     assert sim.stop("sim", signal.SIGTERM, timeout=10) == 0
-    assert time.monotonic() - started < 10

@@ -5,7 +5,6 @@ from __future__ import annotations
 import signal
 import subprocess
 import sys
-import time
 
 import psutil
 
@@ -79,8 +78,6 @@ def test_sigterm_stops_every_process_within_5_seconds(stack):
     procs = {name: psutil.Process(p.pid) for name, p in stack.procs.procs.items() if p.poll() is None}
     for proc in procs.values():
         proc.send_signal(signal.SIGTERM)
-    started = time.monotonic()
     _, alive = psutil.wait_procs(list(procs.values()), timeout=5)
     assert not alive, f"still running 5 s after SIGTERM: {[n for n, p in procs.items() if p in alive]}"
-    assert time.monotonic() - started <= 5.5
     assert wait_until(lambda: all(p.poll() is not None for p in stack.procs.procs.values()), 2)

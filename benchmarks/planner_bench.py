@@ -2,7 +2,8 @@
 
     .venv/bin/python benchmarks/planner_bench.py [--quick] [--threads 2] [--pairs N]
 
-Everything runs in-process with the default model (SmolLM2-135M Q4_1) and real llama.cpp:
+Everything runs in-process with real llama.cpp and the planner's default model (the tuned
+SmolLM2-135M Q4_1 + LoRA adapter, no few-shot examples) or ``--model smollm2-135m`` (untuned):
 
 - prompt tokens/s: the whole prompt evaluated from an empty KV cache;
 - decode tokens/s: 64 tokens greedy, without and with the plan grammar;
@@ -13,7 +14,8 @@ Everything runs in-process with the default model (SmolLM2-135M Q4_1) and real l
   (instruction, object list) pairs of benchmarks/data/planner_pairs.json, for grammar on/off
   x prefix cache on/off, the four configurations interleaved pair by pair so that all see
   the same machine load;
-- plan shape with 0, 1 and 2 built-in few-shot examples (grammar on): share of plans
+- plan shape with 0, 1 and 2 built-in few-shot examples (grammar on; the model's own default
+  count is the grammar+cache run): share of plans
   that end with Done, steps per plan, share of steps whose text names one of its targets.
 
 The machine is shared: numbers are medians and ratios; load averages are recorded, and so is
@@ -182,7 +184,8 @@ def report(r: dict) -> None:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--quick", action="store_true", help="10 pairs (all rooms), 2 repeats of the raw speeds")
-    ap.add_argument("--no-few-shot", action="store_true", help="skip the few-shot 0/1 study")
+    ap.add_argument("--model", default=PlannerConfig.model, help="shipped model name (default: %(default)s)")
+    ap.add_argument("--no-few-shot", action="store_true", help="skip the study of the other few-shot counts")
     ap.add_argument("--threads", type=int, default=2, help="llama.cpp threads (the machine has 2 cores)")
     ap.add_argument("--pairs", type=int, help="use the first N pairs")
     ap.add_argument("--max-tokens", type=int, default=256)
@@ -195,7 +198,7 @@ def main() -> None:
     repeats = 2 if args.quick else 5
     load_before = os.getloadavg()
 
-    model = load_model(PlannerConfig(n_threads=args.threads))
+    model = load_model(PlannerConfig(model=args.model, n_threads=args.threads))
     # A generous timeout: on a loaded machine a slow plan is a data point, not a failure.
     planners = {name: Planner(PlannerConfig(n_threads=args.threads, prefix_cache=c, request_timeout_s=600), model)
                 for name, (_, c) in CONFIGS.items()}  # fmt: skip
@@ -223,9 +226,10 @@ def main() -> None:
         "prompt": latency["grammar, no cache"]["prompt_s_p50"] / latency["grammar+cache"]["prompt_s_p50"],
     }
 
-    few_shot = {"2": latency["grammar+cache"]}
+    own_shots = len(planners["grammar+cache"].prompt.examples)
+    few_shot = {str(own_shots): latency["grammar+cache"]}
     if not args.no_few_shot:
-        for k in (0, 1):
+        for k in sorted({0, 1, 2} - {own_shots}):
             planner = Planner(PlannerConfig(n_threads=args.threads, few_shot=k, request_timeout_s=600), model)
             planner.warm()
             few_shot[str(k)] = summary([planner.plan(r) for r in per_config["grammar+cache"]])

@@ -23,12 +23,9 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 BIN = Path(sys.executable).parent
-ADAPTER = ROOT / "services/planner/models/tapa-smollm2-135m-lora.gguf"
 TASKS = ROOT / "eval/tasks/validation.jsonl"
-MODELS = {
-    "untuned": {"TAPA_PLANNER_FEW_SHOT": "2"},
-    "tuned": {"TAPA_PLANNER_FEW_SHOT": "0", "TAPA_PLANNER_LORA_PATH": str(ADAPTER)},
-}
+# The planner's shipped models: the base model gets two few-shot examples, the tuned one none (its default).
+MODELS = {"untuned": {"TAPA_PLANNER_MODEL": "smollm2-135m"}, "tuned": {"TAPA_PLANNER_MODEL": "tapa-smollm2-135m"}}
 
 
 def free_port() -> int:

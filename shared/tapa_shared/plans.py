@@ -198,7 +198,7 @@ def _split_targets(body: str) -> tuple[str, list[str] | None]:
     match = _TARGET_PAREN.search(body) or _TARGET_BARE.search(body)
     if not match:
         return body, None
-    written = [t.strip(" .'\"`") for t in _TARGET_SPLIT.split(match.group(1))]
+    written = [t.strip(" .") for t in _TARGET_SPLIT.split(match.group(1))]
     return body[: match.start()].rstrip(), [t for t in written if t]
 
 
@@ -207,7 +207,11 @@ def _resolve_target(name: str, index: _NameIndex, targets: list[str], unknown: l
 
     "mug and cup" is one target only when no listed name says so; else it is split at "and".
     """
-    resolved = index.resolve(name) or (PERSON if _key(name) == PERSON else None)
+    # Quotes around a name are the writer's ("the 'mug'"), unless a listed name has them (Mug "A").
+    resolved = index.resolve(name)
+    if resolved is None:
+        name = name.strip("'\"`")
+        resolved = index.resolve(name) or (PERSON if _key(name) == PERSON else None)
     if resolved is None and _AND_SPLIT.search(name):
         for part in _AND_SPLIT.split(name):
             _resolve_target(part, index, targets, unknown)

@@ -9,8 +9,9 @@ import pytest
 from plannertest import LIVING_ROOM, request, write_lora
 
 from tapa_planner.config import PlannerConfig
-from tapa_planner.models import load_model
+from tapa_planner.models import TUNED_ADAPTER, adapter_file, load_model
 from tapa_planner.planner import Planner
+from tapa_planner.prompt import BUILTIN_EXAMPLES
 from tapa_shared.errors import ErrorCode, TapaError
 
 
@@ -26,7 +27,31 @@ def test_missing_model_file(tmp_path: Path) -> None:
 
 
 def test_unknown_shipped_model_name() -> None:
-    assert "smollm2-135m" in bad_model(model="llama-70b").message
+    assert "tapa-smollm2-135m, smollm2-135m" in bad_model(model="llama-70b").message
+
+
+def test_untuned_base_model_gets_the_few_shot_examples() -> None:
+    untuned = Planner(PlannerConfig(model="smollm2-135m"))
+    assert untuned.model_id == "SmolLM2-135M-Instruct.Q4_1.gguf" and untuned.model.lora_path is None
+    assert [ex.instruction for ex in untuned.prompt.examples] == [ex.instruction for ex in BUILTIN_EXAMPLES[:2]]
+    assert "Pour me a glass of wine." in untuned.prompt.build("x", ["Y"]).prefix[0][0]
+    untuned.llm.close()
+
+
+@pytest.mark.parametrize(
+    ("cfg", "adapter"),
+    [
+        ({}, TUNED_ADAPTER),  # the default: the shipped tuned adapter
+        ({"model": "smollm2-135m"}, None),
+        ({"lora_path": "/x/mine.gguf"}, "mine.gguf"),  # a user's adapter replaces the shipped one
+        ({"model_path": "/x/own.gguf"}, None),  # a user's own model gets no shipped adapter
+    ],
+)
+def test_which_adapter_a_config_applies(cfg: dict, adapter: str | None) -> None:
+    found = adapter_file(PlannerConfig(**cfg))
+    assert (found.name if found else None) == adapter
+    if adapter == TUNED_ADAPTER:
+        assert found.is_file() and found.with_suffix(".json").is_file()  # shipped in the package, with its card
 
 
 def test_not_a_gguf_file(tmp_path: Path) -> None:

@@ -12,9 +12,11 @@ from tapa_planner.grammar import compile_grammar, literal, plan_grammar
 from tapa_planner.planner import Planner
 from tapa_shared.errors import ErrorCode, TapaError
 from tapa_shared.plans import PERSON, natural_name, parse_plan
+from tapa_shared.prompts import prompt_segments
 from tapa_shared.schemas import ATOMIC_ACTIONS, PlanReply
 
 STEP_LINE = re.compile(r"^Step (\d+)\. (\w+)( [A-Za-z'-]+)+ \(Target: [^()]+\)$")
+TUNED_MODEL_ID = "SmolLM2-135M-Instruct.Q4_1.gguf+tapa-smollm2-135m-lora.gguf"
 SPECIAL = ['Mug "A"', "Box\\1", "Shelf[2]", "Tassé", "🍷 Glass", "Lamp (old)", "Salt, Pepper", "Tab\tle"]
 
 
@@ -30,7 +32,7 @@ def assert_grounded(reply: PlanReply, objects: list[str]) -> None:
 def test_tv_plan_is_grounded_in_the_living_room(planner: Planner) -> None:
     reply = planner.plan(request("Turn on the TV."))
     assert_grounded(reply, LIVING_ROOM)
-    assert reply.grammar and reply.model == "SmolLM2-135M-Instruct.Q4_1.gguf" and reply.seed == 0
+    assert reply.grammar and reply.model == TUNED_MODEL_ID and reply.seed == 0
     assert reply.finish_reason in ("done", "repeat", "max_steps", "length")
     # The raw text is the paper's format, numbered by the grammar, and parses to the same steps.
     lines = reply.raw.splitlines()
@@ -40,6 +42,12 @@ def test_tv_plan_is_grounded_in_the_living_room(planner: Planner) -> None:
     assert parse_plan(reply.raw, LIVING_ROOM).steps[: len(reply.steps)] == reply.steps
     assert reply.prompt_tokens > 0 and reply.completion_tokens > 0
     assert {"prompt_s", "first_step_s", "total_s", "decode_tokens_per_s"} <= set(reply.timings)
+
+
+def test_the_default_is_the_tuned_model_with_the_bare_prompt(planner: Planner) -> None:
+    # The shipped adapter was trained on the prompt without examples; the planner must send exactly that.
+    assert planner.model_id == TUNED_MODEL_ID and planner.prompt.examples == ()
+    assert planner.prompt.build("Turn on the TV.", LIVING_ROOM).prefix[0][0] == prompt_segments("", [])[0]
 
 
 def test_same_request_and_seed_give_the_same_plan(planner: Planner) -> None:

@@ -178,6 +178,14 @@ def test_reserved_punctuation_and_and_in_names() -> None:
     assert plan.steps[0].targets == ["Bowl", "Lamp (old)"]
 
 
+def test_quotes_are_stripped_unless_a_listed_name_has_them() -> None:
+    objects = ['Mug "A"', "Bowl", "'Vase'"]
+    steps = [PlanStep(index=1, action="Grasp", targets=objects, text="Grasp them all")]
+    assert parse_plan(format_plan(steps), objects).steps == steps
+    plan = parse_plan("Step 1. Grasp the bowl (Target: \"bowl\", 'person', `knife`)", objects)
+    assert plan.steps[0].targets == ["Bowl", PERSON] and plan.unknown_targets == ["knife"]
+
+
 def test_render_objects() -> None:
     from tapa_shared.plans import render_objects
 

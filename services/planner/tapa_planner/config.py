@@ -7,11 +7,12 @@ import dataclasses
 
 @dataclasses.dataclass
 class PlannerConfig:
-    # Which model: a shipped name ("smollm2-135m", "gemma3-270m"), ignored when model_path is set.
-    model: str = "smollm2-135m"
+    # Which model: a shipped name, ignored when model_path is set. "tapa-smollm2-135m" is SmolLM2-135M with the
+    # project's tuned LoRA adapter; "smollm2-135m" and "gemma3-270m" are the untuned base models.
+    model: str = "tapa-smollm2-135m"
     # Any GGUF file (a user's own, or a tuned/merged model); overrides `model`.
     model_path: str = ""
-    # Optional LoRA adapter in GGUF form, applied at load time by llama.cpp.
+    # A LoRA adapter in GGUF form, applied at load time by llama.cpp; replaces the shipped model's own adapter.
     lora_path: str = ""
     lora_scale: float = 1.0
     # Where assembled shipped models (gemma3-270m) are written once.
@@ -33,8 +34,9 @@ class PlannerConfig:
     prompt: str = "alpaca"
     # Few-shot examples: a TOML or JSON file (see README); empty = the built-in examples.
     examples_path: str = ""
-    # How many of the examples go into the prompt (0 = none).
-    few_shot: int = 2
+    # How many of the examples go into the prompt (0 = none). Unset: none when a LoRA adapter is applied
+    # (a tuned model is trained without examples), else 2.
+    few_shot: int | None = None
 
     # Grammar: at most this many free words per step (keeps decoding bounded).
     max_words: int = 12

@@ -9,7 +9,9 @@ from __future__ import annotations
 import importlib
 import importlib.util
 import logging
+from collections.abc import Callable
 from dataclasses import dataclass
+from importlib import resources
 from pathlib import Path
 
 import llama_cpp
@@ -48,19 +50,51 @@ def _gemma3(cfg: PlannerConfig) -> Path:
         raise TapaError(ErrorCode.BAD_MODEL, f"could not assemble Gemma 3 270M into {target}: {exc}") from None
 
 
-SHIPPED = {"smollm2-135m": _smollm2, "gemma3-270m": _gemma3}
+@dataclass(frozen=True)
+class ShippedModel:
+    base: Callable[[PlannerConfig], Path]
+    adapter: str = ""  # a LoRA adapter shipped in tapa_planner/adapters, applied unless lora_path is set
+
+
+# The tuned planner (the default) is SmolLM2 plus the adapter that `tapa-train tune --recipe default` writes.
+TUNED_ADAPTER = "tapa-smollm2-135m-lora.gguf"
+SHIPPED = {
+    "tapa-smollm2-135m": ShippedModel(_smollm2, adapter=TUNED_ADAPTER),
+    "smollm2-135m": ShippedModel(_smollm2),
+    "gemma3-270m": ShippedModel(_gemma3),
+}
+# An untuned model plans far better with examples to copy; a tuned one was trained without them.
+UNTUNED_FEW_SHOT = 2
+
+
+def shipped_adapter(name: str) -> Path:
+    return Path(str(resources.files("tapa_planner").joinpath("adapters", name)))
 
 
 def model_file(cfg: PlannerConfig) -> Path:
     """The GGUF file the config names: ``model_path`` if set, else the shipped ``model``."""
     if cfg.model_path:
         return Path(cfg.model_path).expanduser()
+    return _shipped(cfg).base(cfg)
+
+
+def adapter_file(cfg: PlannerConfig) -> Path | None:
+    """The LoRA adapter to apply: ``lora_path`` if set, else the shipped model's own (none for ``model_path``)."""
+    if cfg.lora_path:
+        return Path(cfg.lora_path).expanduser()
+    if cfg.model_path:
+        return None
+    adapter = _shipped(cfg).adapter
+    return shipped_adapter(adapter) if adapter else None
+
+
+def _shipped(cfg: PlannerConfig) -> ShippedModel:
     if cfg.model not in SHIPPED:
         raise TapaError(
             ErrorCode.BAD_MODEL,
             f"unknown model {cfg.model!r}: use one of {', '.join(SHIPPED)} or set model_path to a GGUF file",
         )
-    return SHIPPED[cfg.model](cfg)
+    return SHIPPED[cfg.model]
 
 
 def _check_gguf(path: Path, what: str) -> None:
@@ -85,7 +119,7 @@ class LoadedModel:
 def load_model(cfg: PlannerConfig) -> LoadedModel:
     path = model_file(cfg)
     _check_gguf(path, "model file")
-    lora = Path(cfg.lora_path).expanduser() if cfg.lora_path else None
+    lora = adapter_file(cfg)
     if lora is not None:
         _check_gguf(lora, "LoRA adapter")
     try:

@@ -24,7 +24,7 @@ from tapa_shared.schemas import PlanReply, PlanRequest, PlanStep
 
 from .config import PlannerConfig
 from .grammar import compile_grammar, plan_grammar
-from .models import LoadedModel, load_model
+from .models import UNTUNED_FEW_SHOT, LoadedModel, load_model
 from .prompt import BUILTIN_EXAMPLES, PromptBuilder, Segment, load_examples
 
 log = logging.getLogger("tapa.planner")
@@ -66,7 +66,8 @@ class Planner:
         examples = load_examples(cfg.examples_path) if cfg.examples_path else BUILTIN_EXAMPLES
         bos = self.llm.detokenize([self.llm.token_bos()], special=True).decode("utf-8", "replace")
         eos = self.llm.detokenize([self.llm.token_eos()], special=True).decode("utf-8", "replace")
-        self.prompt = PromptBuilder(cfg.prompt, examples[: max(cfg.few_shot, 0)], self.model.chat_template, bos, eos)
+        shots = cfg.few_shot if cfg.few_shot is not None else 0 if self.model.lora_path else UNTUNED_FEW_SHOT
+        self.prompt = PromptBuilder(cfg.prompt, examples[: max(shots, 0)], self.model.chat_template, bos, eos)
         self._vocab = self.llm._model.vocab  # no public accessor; needed to check grammars and end tokens
         self._lock = threading.Lock()
         self._grammar = functools.lru_cache(maxsize=cfg.grammar_cache)(self._build_grammar)

@@ -9,11 +9,11 @@ from plannertest import LIVING_ROOM, request
 
 from tapa_planner.config import PlannerConfig
 from tapa_planner.grammar import compile_grammar, literal, plan_grammar
-from tapa_planner.planner import Planner
+from tapa_planner.planner import Planner, _LoopGuard
 from tapa_shared.errors import ErrorCode, TapaError
 from tapa_shared.plans import PERSON, natural_name, parse_plan
 from tapa_shared.prompts import prompt_segments
-from tapa_shared.schemas import ATOMIC_ACTIONS, PlanReply
+from tapa_shared.schemas import ATOMIC_ACTIONS, PlanReply, PlanStep
 
 STEP_LINE = re.compile(r"^Step (\d+)\. (\w+)( [A-Za-z'-]+)+ \(Target: [^()]+\)$")
 TUNED_MODEL_ID = "SmolLM2-135M-Instruct.Q4_1.gguf+tapa-smollm2-135m-lora.gguf"
@@ -175,3 +175,33 @@ def test_bad_examples_file_is_refused(planner: Planner, tmp_path, content: str, 
     with pytest.raises(TapaError) as err:
         Planner(PlannerConfig(examples_path=str(path)), planner.model)
     assert err.value.code == ErrorCode.INVALID and needle in err.value.message
+
+
+def _steps(*texts: str) -> list[PlanStep]:
+    return [PlanStep(index=n, action=t.split()[0], targets=[t.split()[-1]], text=t) for n, t in enumerate(texts, 1)]
+
+
+def _guarded(steps: list[PlanStep]) -> tuple[list[str], bool]:
+    guard, kept = _LoopGuard(), []
+    for step in steps:
+        ready, loop = guard.add(step)
+        kept += ready
+        if loop:
+            return [s.text for s in kept], True
+    return [s.text for s in kept + guard.release()], False
+
+
+@pytest.mark.parametrize(
+    ("texts", "kept", "loop"),
+    [
+        # Back to the shelf for the second object, and again to the kettle: a plan, not a loop.
+        (["Move to cup", "Grasp cup", "Move to shelf", "Place on shelf", "Move to soap", "Grasp soap",
+          "Move to shelf", "Place soap-on-shelf"], None, False),
+        (["Grasp kettle", "Move to sink", "Rotate faucet", "Grasp kettle"], None, False),
+        # A repeated pair is a loop: the held repeat is dropped with it.
+        (["Move to A", "Grasp A", "Move to B", "Move to A", "Grasp A"], ["Move to A", "Grasp A", "Move to B"], True),
+        (["Move to A", "Move to A"], ["Move to A"], True),
+    ],
+)  # fmt: skip
+def test_loop_guard_tells_loops_from_returns(texts: list[str], kept: list[str] | None, loop: bool) -> None:
+    assert _guarded(_steps(*texts)) == (texts if kept is None else kept, loop)

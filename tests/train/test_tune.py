@@ -92,6 +92,29 @@ def test_export_lora_gguf_and_llama_cpp_runs_it(trained, tmp_path):
         llm.close()
 
 
+def test_export_merged_q4_and_the_planner_serves_it(trained, tmp_path):
+    from tapa_planner.config import PlannerConfig
+    from tapa_planner.planner import Planner
+    from tapa_shared.schemas import PlanOptions, PlanRequest
+
+    objects = ["LightSwitch", "Bed"]
+    cfg, summary, _ = trained
+    path = export.export_merged(summary["adapter"], tmp_path / "merged.gguf", "q4_0")
+    meta = export.read_metadata(path)
+    assert meta["tapa.dataset_sha256"] == dataset.file_hash(cfg.dataset) and meta["tapa.steps"] == str(cfg.max_steps)
+    assert json.loads(path.with_suffix(".json").read_text())["kind"] == "merged-q4_0"
+    # Q4_0 of the 135M model is much smaller than its f16 (about 270 MB): the quantizer really ran.
+    assert path.stat().st_size < 120e6
+    planner = Planner(PlannerConfig(model_path=str(path), n_ctx=1024))
+    try:
+        options = PlanOptions(max_tokens=48)
+        reply = planner.plan(PlanRequest(instruction="Turn on the light.", objects=objects, options=options))
+    finally:
+        planner.llm.close()
+    assert reply.model == "merged.gguf" and reply.steps
+    assert all(t in [*objects, "person"] for s in reply.steps for t in s.targets)
+
+
 def test_base_model_transformers_cannot_load_names_the_architecture(tmp_path):
     import gguf
     import numpy as np

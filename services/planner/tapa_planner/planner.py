@@ -12,7 +12,7 @@ import functools
 import logging
 import threading
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 
 import llama_cpp
@@ -20,7 +20,7 @@ import llama_cpp
 from tapa_shared.errors import ErrorCode, TapaError
 from tapa_shared.plans import DONE, natural_name, parse_plan
 from tapa_shared.prompts import one_line
-from tapa_shared.schemas import PlanReply, PlanRequest, PlanStep
+from tapa_shared.schemas import PlanOptions, PlanReply, PlanRequest, PlanStep
 
 from .config import PlannerConfig
 from .grammar import compile_grammar, plan_grammar
@@ -56,6 +56,42 @@ class _Decoded:
 
 def _step_key(step: PlanStep) -> tuple:
     return step.action, tuple(step.targets), " ".join(step.text.casefold().split())
+
+
+class _LoopGuard:
+    """Tells a model's loop from a plan that comes back to a step on purpose.
+
+    A plan may repeat an earlier step (back to the counter top for the second object, grasp the
+    kettle again once it is filled); a loop repeats a step right after itself, or a pair of
+    consecutive steps. A step that repeats an earlier one is held back until the next step shows
+    which it is: a loop drops it, anything else releases it.
+    """
+
+    def __init__(self) -> None:
+        self.seen: set[tuple] = set()
+        self.pairs: set[tuple] = set()
+        self.last: tuple | None = None
+        self.held: PlanStep | None = None
+
+    def add(self, step: PlanStep) -> tuple[list[PlanStep], bool]:
+        """(steps that are now certain, in order; whether ``step`` closed a loop)."""
+        key = _step_key(step)
+        if key == self.last or (self.last, key) in self.pairs:
+            self.held = None
+            return [], True
+        self.pairs.add((self.last, key))
+        self.last = key
+        ready = self.release()
+        if key in self.seen:
+            self.held = step
+        else:
+            ready.append(step)
+        self.seen.add(key)
+        return ready, False
+
+    def release(self) -> list[PlanStep]:
+        held, self.held = self.held, None
+        return [held] if held else []
 
 
 class Planner:
@@ -220,56 +256,73 @@ class Planner:
             grammar=grammar,
         )
         out = _Decoded("", [], [], "length", 0, 0.0, 0.0)
-        pending = b""  # bytes of the line being decoded (a UTF-8 character may span tokens)
         lines: list[str] = []
-        seen: set[tuple] = set()
+        guard = _LoopGuard()
         try:
-            for token in generator:
-                if out.completion_tokens == 0:
-                    out.first_token_at = time.perf_counter()
-                if llama_cpp.llama_vocab_is_eog(self._vocab, token):
-                    out.finish = "stop"
-                    break
-                out.completion_tokens += 1
-                pending += self.llm.detokenize([token])
-                *complete, pending = pending.split(b"\n")
-                for raw_line in complete:
-                    line = raw_line.decode("utf-8", "replace")
-                    lines.append(line)
-                    finish = self._take_line(line, checked, out, seen, options.max_steps, on_step)
-                    if finish:
-                        out.finish = finish
-                        return out
-                if grammar is not None and pending == DONE_BYTES:
-                    # The grammar allows nothing after Done but the end token: no need to wait for it.
-                    out.finish = "done"
-                    lines.append(DONE)
-                    pending = b""
-                    return out
-                if out.completion_tokens >= options.max_tokens:
-                    break
-                if time.perf_counter() > deadline:
-                    raise TapaError(
-                        ErrorCode.TIMEOUT,
-                        f"planning took longer than {cfg.request_timeout_s:g} s (request_timeout_s); "
-                        f"{len(out.steps)} steps were decoded",
-                    )
-            if pending:
-                line = pending.decode("utf-8", "replace")
-                lines.append(line)
-                if grammar is None:  # under the grammar an unfinished line is an unfinished step: raw only
-                    out.finish = self._take_line(line, checked, out, seen, options.max_steps, on_step) or out.finish
+            out.finish = self._decode_lines(generator, checked, options, grammar, deadline, out, lines, guard, on_step)
+            if out.finish != "repeat":
+                for step in guard.release():  # a plan may end on a step it had before
+                    self._emit(step, out, on_step)
             return out
         finally:
             generator.close()
             out.raw = "\n".join(lines)
+
+    def _decode_lines(
+        self,
+        generator: Iterator[int],
+        checked: _Checked,
+        options: PlanOptions,
+        grammar: llama_cpp.LlamaGrammar | None,
+        deadline: float,
+        out: _Decoded,
+        lines: list[str],
+        guard: _LoopGuard,
+        on_step: OnStep | None,
+    ) -> str:
+        """Decode into ``out`` and ``lines`` line by line; return why decoding stopped."""
+        pending = b""  # bytes of the line being decoded (a UTF-8 character may span tokens)
+        finish = "length"
+        for token in generator:
+            if out.completion_tokens == 0:
+                out.first_token_at = time.perf_counter()
+            if llama_cpp.llama_vocab_is_eog(self._vocab, token):
+                finish = "stop"
+                break
+            out.completion_tokens += 1
+            pending += self.llm.detokenize([token])
+            *complete, pending = pending.split(b"\n")
+            for raw_line in complete:
+                line = raw_line.decode("utf-8", "replace")
+                lines.append(line)
+                stop = self._take_line(line, checked, out, guard, options.max_steps, on_step)
+                if stop:
+                    return stop
+            if grammar is not None and pending == DONE_BYTES:
+                # The grammar allows nothing after Done but the end token: no need to wait for it.
+                lines.append(DONE)
+                return "done"
+            if out.completion_tokens >= options.max_tokens:
+                break
+            if time.perf_counter() > deadline:
+                raise TapaError(
+                    ErrorCode.TIMEOUT,
+                    f"planning took longer than {self.cfg.request_timeout_s:g} s (request_timeout_s); "
+                    f"{len(out.steps)} steps were decoded",
+                )
+        if pending:
+            line = pending.decode("utf-8", "replace")
+            lines.append(line)
+            if grammar is None:  # under the grammar an unfinished line is an unfinished step: raw only
+                return self._take_line(line, checked, out, guard, options.max_steps, on_step) or finish
+        return finish
 
     def _take_line(
         self,
         line: str,
         checked: _Checked,
         out: _Decoded,
-        seen: set[tuple],
+        guard: _LoopGuard,
         max_steps: int,
         on_step: OnStep | None,
     ) -> str | None:
@@ -283,16 +336,19 @@ class Planner:
             if name not in out.unknown:
                 out.unknown.append(name)
         for step in parsed.steps:
-            key = _step_key(step)
-            if key in seen:
-                # Small untuned models loop; the first repeated step ends the plan.
-                return "repeat"
-            seen.add(key)
-            out.steps.append(step)
-            if len(out.steps) == 1:
-                out.first_step_at = time.perf_counter()
-            if on_step is not None:
-                on_step(step)
-            if len(out.steps) >= max_steps:
+            ready, loop = guard.add(step)
+            for certain in ready:
+                self._emit(certain, out, on_step)
+            if loop:
+                return "repeat"  # small untuned models loop; the loop's steps are dropped
+            if len(out.steps) + (guard.held is not None) >= max_steps:
                 return "max_steps"
         return None
+
+    @staticmethod
+    def _emit(step: PlanStep, out: _Decoded, on_step: OnStep | None) -> None:
+        out.steps.append(step)
+        if len(out.steps) == 1:
+            out.first_step_at = time.perf_counter()
+        if on_step is not None:
+            on_step(step)

@@ -65,3 +65,22 @@ def test_compare_grammar_off_and_no_object_list(planner, tmp_path):
     assert none["run"]["objects"] == "none" and none["run"]["planner"] == "planner (no grammar)"
     # The planner may refuse an empty list (it does today: `invalid`); that is each task's error, not a crash.
     assert all(t["plan_length"] > 0 or t["error"] for t in none["tasks"])
+
+
+# One task per instruction family the tuned planner must handle: switch, put away, open/close,
+# bring, slice, water. Each plan is judged on the scene's ground truth.
+TUNED_SMOKE = ("kit-21-02", "kit-21-04", "liv-221-01", "bed-322-01", "bath-422-02", "bath-423-01", "kit-24-01")
+
+
+def test_the_shipped_tuned_planner_solves_simple_tasks(planner, tmp_path):
+    tasks = tmp_path / "tasks.jsonl"
+    lines = [line for line in VALIDATION.read_text().splitlines() if json.loads(line)["id"] in TUNED_SMOKE]
+    tasks.write_text("\n".join(lines) + "\n")
+    out = cli(planner, "run", "--tasks", str(tasks), "--json")
+    assert out.returncode == 0, out.stderr
+    results = json.loads(out.stdout)
+    assert results["run"]["planner"] == "planner (grammar)" and len(results["tasks"]) == len(TUNED_SMOKE)
+    # The untuned base model solves none of these (benchmarks/results/tuned_planner.json); the tuned
+    # one solved all 7 on the benchmark run: most of them, whatever the thread count, or it regressed.
+    solved = [t["id"] for t in results["tasks"] if t["success"]]
+    assert len(solved) >= 5, json.dumps([(t["id"], t["plan"]) for t in results["tasks"] if not t["success"]])

@@ -1,0 +1,51 @@
+"""Planner configuration: TOML section ``[planner]``, env ``TAPA_PLANNER_<FIELD>``."""
+
+from __future__ import annotations
+
+import dataclasses
+
+
+@dataclasses.dataclass
+class PlannerConfig:
+    # Which model: a shipped name, ignored when model_path is set. "tapa-smollm2-135m" is SmolLM2-135M with the
+    # project's tuned LoRA adapter; "smollm2-135m" and "gemma3-270m" are the untuned base models.
+    model: str = "tapa-smollm2-135m"
+    # Any GGUF file (a user's own, or a tuned/merged model); overrides `model`.
+    model_path: str = ""
+    # A LoRA adapter in GGUF form, applied at load time by llama.cpp; replaces the shipped model's own adapter.
+    lora_path: str = ""
+    lora_scale: float = 1.0
+    # Where assembled shipped models (gemma3-270m) are written once.
+    model_dir: str = "~/.cache/tapa/models"
+
+    n_threads: int = 2
+    n_ctx: int = 4096
+    n_batch: int = 512
+    # Seed of the llama.cpp context and the default seed of `tapa-planner plan`; requests carry their own.
+    seed: int = 0
+
+    # Sampling (temperature comes from each request's options; 0 is greedy).
+    top_k: int = 40
+    top_p: float = 0.95
+    min_p: float = 0.05
+    repeat_penalty: float = 1.0
+
+    # Prompt: "alpaca" (the paper's Instruction/Input/Response) or "chat" (the model's chat template).
+    prompt: str = "alpaca"
+    # Few-shot examples: a TOML or JSON file (see README); empty = the built-in examples.
+    examples_path: str = ""
+    # How many of the examples go into the prompt (0 = none). Unset: none when a LoRA adapter is applied
+    # (a tuned model is trained without examples), else 2.
+    few_shot: int | None = None
+
+    # Grammar: at most this many free words per step (keeps decoding bounded).
+    max_words: int = 12
+    grammar_cache: int = 64
+    # Keep the evaluated prompt prefix between requests (llama.cpp KV cache reuse).
+    prefix_cache: bool = True
+
+    # Bad input: longer instructions are refused (invalid), never silently truncated.
+    max_instruction_chars: int = 2000
+    request_timeout_s: float = 60.0
+    # Requests waiting behind the one being decoded; one more gets a `busy` reply.
+    queue_size: int = 4

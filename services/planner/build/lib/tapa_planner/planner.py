@@ -1,0 +1,354 @@
+"""The planner: validate a request, prompt the model, decode (grounded by a grammar), stream steps.
+
+One ``Planner`` owns one llama.cpp instance and serves one request at a time (a lock; the
+service adds a bounded queue in front). llama-cpp-python keeps the evaluated tokens of the
+previous prompt and reuses their longest common prefix, and the prompt puts its constant
+part (header, rules, few-shot examples) first, so a request only evaluates its own part.
+"""
+
+from __future__ import annotations
+
+import functools
+import logging
+import threading
+import time
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass
+
+import llama_cpp
+
+from tapa_shared.errors import ErrorCode, TapaError
+from tapa_shared.plans import DONE, natural_name, parse_plan
+from tapa_shared.prompts import one_line
+from tapa_shared.schemas import PlanOptions, PlanReply, PlanRequest, PlanStep
+
+from .config import PlannerConfig
+from .grammar import compile_grammar, plan_grammar
+from .models import UNTUNED_FEW_SHOT, LoadedModel, load_model
+from .prompt import BUILTIN_EXAMPLES, PromptBuilder, Segment, load_examples
+
+log = logging.getLogger("tapa.planner")
+
+OnStep = Callable[[PlanStep], None]
+
+# A model decoding without a grammar may start the next Alpaca block or a chat turn: stop there.
+_FREE_TEXT_STOPS = ("###", "<|")
+DONE_BYTES = DONE.encode()
+
+
+@dataclass
+class _Checked:
+    instruction: str
+    objects: list[str]  # scene types, each once, in the request's order
+    names: tuple[str, ...]  # their natural names (what the prompt shows and the grammar allows)
+
+
+@dataclass
+class _Decoded:
+    raw: str
+    steps: list[PlanStep]
+    unknown: list[str]
+    finish: str
+    completion_tokens: int
+    first_token_at: float  # time.perf_counter() of the first sampled token
+    first_step_at: float  # ... and of the first complete step (0.0: none)
+
+
+def _step_key(step: PlanStep) -> tuple:
+    return step.action, tuple(step.targets), " ".join(step.text.casefold().split())
+
+
+class _LoopGuard:
+    """Tells a model's loop from a plan that comes back to a step on purpose.
+
+    A plan may repeat an earlier step (back to the counter top for the second object, grasp the
+    kettle again once it is filled); a loop repeats a step right after itself, or a pair of
+    consecutive steps. A step that repeats an earlier one is held back until the next step shows
+    which it is: a loop drops it, anything else releases it.
+    """
+
+    def __init__(self) -> None:
+        self.seen: set[tuple] = set()
+        self.pairs: set[tuple] = set()
+        self.last: tuple | None = None
+        self.held: PlanStep | None = None
+
+    def add(self, step: PlanStep) -> tuple[list[PlanStep], bool]:
+        """(steps that are now certain, in order; whether ``step`` closed a loop)."""
+        key = _step_key(step)
+        if key == self.last or (self.last, key) in self.pairs:
+            self.held = None
+            return [], True
+        self.pairs.add((self.last, key))
+        self.last = key
+        ready = self.release()
+        if key in self.seen:
+            self.held = step
+        else:
+            ready.append(step)
+        self.seen.add(key)
+        return ready, False
+
+    def release(self) -> list[PlanStep]:
+        held, self.held = self.held, None
+        return [held] if held else []
+
+
+class Planner:
+    def __init__(self, cfg: PlannerConfig, model: LoadedModel | None = None):
+        self.cfg = cfg
+        self.model = model or load_model(cfg)
+        self.llm = self.model.llm
+        examples = load_examples(cfg.examples_path) if cfg.examples_path else BUILTIN_EXAMPLES
+        bos = self.llm.detokenize([self.llm.token_bos()], special=True).decode("utf-8", "replace")
+        eos = self.llm.detokenize([self.llm.token_eos()], special=True).decode("utf-8", "replace")
+        shots = cfg.few_shot if cfg.few_shot is not None else 0 if self.model.lora_path else UNTUNED_FEW_SHOT
+        self.prompt = PromptBuilder(cfg.prompt, examples[: max(shots, 0)], self.model.chat_template, bos, eos)
+        self._vocab = self.llm._model.vocab  # no public accessor; needed to check grammars and end tokens
+        self._lock = threading.Lock()
+        self._grammar = functools.lru_cache(maxsize=cfg.grammar_cache)(self._build_grammar)
+        self.prefix_tokens = self._tokens(self.prompt.build("", []).prefix)
+
+    @property
+    def model_id(self) -> str:
+        return self.model.model_id
+
+    # --- prompt ------------------------------------------------------------------------
+
+    def _tokens(self, segments: list[Segment], first: bool = True) -> list[int]:
+        tokens: list[int] = []
+        for n, (text, special) in enumerate(segments):
+            tokens += self.llm.tokenize(text.encode("utf-8"), add_bos=first and n == 0, special=special)
+        return tokens
+
+    def _restore_prefix(self) -> int:
+        """Leave exactly the constant prefix evaluated; return how many of its tokens were reused.
+
+        The prefix is always evaluated alone and the request's part always as one batch after
+        it: llama.cpp's numbers depend on how tokens are batched, so this keeps a plan the same
+        whatever was asked before (same request and seed, same plan) and with the cache off.
+        """
+        n = len(self.prefix_tokens)
+        llm = self.llm
+        if self.cfg.prefix_cache and llm.n_tokens >= n and llm.input_ids[:n].tolist() == self.prefix_tokens:
+            llm.n_tokens = n  # the next eval drops the KV cells after the prefix
+            return n
+        llm.reset()
+        llm.eval(self.prefix_tokens)
+        return 0
+
+    def warm(self) -> float:
+        """Evaluate the constant prefix once, so the first request is as fast as the next ones."""
+        started = time.perf_counter()
+        with self._lock:
+            self.llm.reset()
+            self._restore_prefix()
+        return time.perf_counter() - started
+
+    # --- validation --------------------------------------------------------------------
+
+    def _check(self, request: PlanRequest) -> _Checked:
+        instruction = one_line(request.instruction)
+        if not instruction:
+            raise TapaError(ErrorCode.INVALID, "the instruction is empty: say what the robot should do")
+        limit = self.cfg.max_instruction_chars
+        if len(instruction) > limit:
+            raise TapaError(
+                ErrorCode.INVALID,
+                f"the instruction has {len(instruction)} characters; the planner accepts at most {limit} "
+                "(it is refused, not truncated, so that no part of it is silently ignored)",
+                {"chars": len(instruction), "limit": limit},
+            )
+        objects: list[str] = []
+        seen: set[str] = set()
+        for obj in request.objects:
+            name = natural_name(obj)
+            if not name:
+                raise TapaError(ErrorCode.INVALID, f"object name {obj!r} has nothing a plan could write")
+            # Two scene names that read the same ("TVStand", "TV stand") are one object to the model.
+            if name.casefold() not in seen:
+                seen.add(name.casefold())
+                objects.append(obj)
+        if not objects:
+            raise TapaError(ErrorCode.INVALID, "the object list is empty: a grounded plan needs the room's objects")
+        return _Checked(instruction, objects, tuple(natural_name(o) for o in objects))
+
+    def _build_grammar(self, names: tuple[str, ...], max_steps: int) -> llama_cpp.LlamaGrammar:
+        return compile_grammar(self._vocab, plan_grammar(names, max_steps, self.cfg.max_words))
+
+    # --- planning ----------------------------------------------------------------------
+
+    def plan(self, request: PlanRequest, on_step: OnStep | None = None) -> PlanReply:
+        """Plan ``request``; ``on_step`` sees every step as soon as its line is decoded."""
+        started = time.perf_counter()
+        checked = self._check(request)
+        options = request.options
+        tokens = self.prefix_tokens + self._tokens(
+            self.prompt.build(checked.instruction, checked.objects).request, first=not self.prefix_tokens
+        )
+        n_ctx = self.llm.n_ctx()
+        if len(tokens) + options.max_tokens > n_ctx:
+            raise TapaError(
+                ErrorCode.INVALID,
+                f"the prompt has {len(tokens)} tokens and max_tokens is {options.max_tokens}: together over the "
+                f"context of {n_ctx} tokens; send fewer objects or a shorter instruction, or lower max_tokens",
+                {"prompt_tokens": len(tokens), "max_tokens": options.max_tokens, "n_ctx": n_ctx},
+            )
+        grammar_started = time.perf_counter()
+        grammar = self._grammar(checked.names, options.max_steps) if options.grammar else None
+        grammar_s = time.perf_counter() - grammar_started
+        with self._lock:
+            decode_started = time.perf_counter()
+            cached = self._restore_prefix()
+            decoded = self._decode(tokens, checked, request, grammar, started, on_step)
+            finished = time.perf_counter()
+        first_token_at = decoded.first_token_at or finished
+        prompt_s = first_token_at - decode_started
+        timings = {
+            "grammar_s": grammar_s,
+            "prompt_s": prompt_s,
+            "first_step_s": (decoded.first_step_at - started) if decoded.first_step_at else 0.0,
+            "total_s": finished - started,
+            "cached_tokens": float(cached),
+            "prompt_tokens_per_s": (len(tokens) - cached) / max(prompt_s, 1e-9),
+            "decode_tokens_per_s": max(decoded.completion_tokens - 1, 0) / max(finished - first_token_at, 1e-9),
+        }
+        total_s = timings["total_s"]
+        log.info(
+            "planner: %d steps (%s) in %.2f s, %d+%d tokens, %d cached",
+            len(decoded.steps), decoded.finish, total_s, len(tokens), decoded.completion_tokens, cached,
+        )  # fmt: skip
+        return PlanReply(
+            instruction=checked.instruction,
+            objects=checked.objects,
+            steps=decoded.steps,
+            raw=decoded.raw,
+            model=self.model_id,
+            seed=options.seed,
+            grammar=options.grammar,
+            unknown_targets=decoded.unknown,
+            prompt_tokens=len(tokens),
+            completion_tokens=decoded.completion_tokens,
+            timings=timings,
+            finish_reason=decoded.finish,
+        )
+
+    def _decode(
+        self,
+        tokens: list[int],
+        checked: _Checked,
+        request: PlanRequest,
+        grammar: llama_cpp.LlamaGrammar | None,
+        started: float,
+        on_step: OnStep | None,
+    ) -> _Decoded:
+        options = request.options
+        cfg = self.cfg
+        deadline = started + cfg.request_timeout_s
+        self.llm.set_seed(options.seed)
+        generator = self.llm.generate(
+            tokens,
+            top_k=cfg.top_k,
+            top_p=cfg.top_p,
+            min_p=cfg.min_p,
+            temp=options.temperature,
+            repeat_penalty=cfg.repeat_penalty,
+            grammar=grammar,
+        )
+        out = _Decoded("", [], [], "length", 0, 0.0, 0.0)
+        lines: list[str] = []
+        guard = _LoopGuard()
+        try:
+            out.finish = self._decode_lines(generator, checked, options, grammar, deadline, out, lines, guard, on_step)
+            if out.finish != "repeat":
+                for step in guard.release():  # a plan may end on a step it had before
+                    self._emit(step, out, on_step)
+            return out
+        finally:
+            generator.close()
+            out.raw = "\n".join(lines)
+
+    def _decode_lines(
+        self,
+        generator: Iterator[int],
+        checked: _Checked,
+        options: PlanOptions,
+        grammar: llama_cpp.LlamaGrammar | None,
+        deadline: float,
+        out: _Decoded,
+        lines: list[str],
+        guard: _LoopGuard,
+        on_step: OnStep | None,
+    ) -> str:
+        """Decode into ``out`` and ``lines`` line by line; return why decoding stopped."""
+        pending = b""  # bytes of the line being decoded (a UTF-8 character may span tokens)
+        finish = "length"
+        for token in generator:
+            if out.completion_tokens == 0:
+                out.first_token_at = time.perf_counter()
+            if llama_cpp.llama_vocab_is_eog(self._vocab, token):
+                finish = "stop"
+                break
+            out.completion_tokens += 1
+            pending += self.llm.detokenize([token])
+            *complete, pending = pending.split(b"\n")
+            for raw_line in complete:
+                line = raw_line.decode("utf-8", "replace")
+                lines.append(line)
+                stop = self._take_line(line, checked, out, guard, options.max_steps, on_step)
+                if stop:
+                    return stop
+            if grammar is not None and pending == DONE_BYTES:
+                # The grammar allows nothing after Done but the end token: no need to wait for it.
+                lines.append(DONE)
+                return "done"
+            if out.completion_tokens >= options.max_tokens:
+                break
+            if time.perf_counter() > deadline:
+                raise TapaError(
+                    ErrorCode.TIMEOUT,
+                    f"planning took longer than {self.cfg.request_timeout_s:g} s (request_timeout_s); "
+                    f"{len(out.steps)} steps were decoded",
+                )
+        if pending:
+            line = pending.decode("utf-8", "replace")
+            lines.append(line)
+            if grammar is None:  # under the grammar an unfinished line is an unfinished step: raw only
+                return self._take_line(line, checked, out, guard, options.max_steps, on_step) or finish
+        return finish
+
+    def _take_line(
+        self,
+        line: str,
+        checked: _Checked,
+        out: _Decoded,
+        guard: _LoopGuard,
+        max_steps: int,
+        on_step: OnStep | None,
+    ) -> str | None:
+        """Parse one decoded line into ``out``; return why decoding should stop, if it should."""
+        if line.lstrip().startswith(_FREE_TEXT_STOPS):
+            return "stop"
+        parsed = parse_plan(line, checked.objects)
+        if parsed.done:
+            return "done"
+        for name in parsed.unknown_targets:
+            if name not in out.unknown:
+                out.unknown.append(name)
+        for step in parsed.steps:
+            ready, loop = guard.add(step)
+            for certain in ready:
+                self._emit(certain, out, on_step)
+            if loop:
+                return "repeat"  # small untuned models loop; the loop's steps are dropped
+            if len(out.steps) + (guard.held is not None) >= max_steps:
+                return "max_steps"
+        return None
+
+    @staticmethod
+    def _emit(step: PlanStep, out: _Decoded, on_step: OnStep | None) -> None:
+        out.steps.append(step)
+        if len(out.steps) == 1:
+            out.first_step_at = time.perf_counter()
+        if on_step is not None:
+            on_step(step)

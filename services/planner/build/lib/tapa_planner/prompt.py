@@ -1,0 +1,164 @@
+"""The TaPA prompt: Alpaca style by default, the model's chat template as an option.
+
+The paper prompts its tuned LLaMA with ``Instruction: X_q. Input: X_l. Response: X_a``; the
+usual concrete form is the Alpaca template. The input is the object list in natural words.
+
+A prompt is a list of segments ``(text, special)``: template text may contain control
+tokens (``<|im_start|>``), user text never does, so the two are tokenized apart and an
+instruction cannot smuggle a control token in. The constant part (header, rules, few-shot
+examples) comes first so that llama.cpp reuses its evaluated KV cache across requests.
+"""
+
+from __future__ import annotations
+
+import json
+import re
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+
+from llama_cpp.llama_chat_format import Jinja2ChatFormatter
+
+from tapa_shared.errors import ErrorCode, TapaError
+from tapa_shared.plans import parse_plan, render_objects
+from tapa_shared.prompts import RULES, one_line, prompt_segments
+
+Segment = tuple[str, bool]  # (text, may contain control tokens)
+
+
+@dataclass(frozen=True)
+class Prompt:
+    prefix: list[Segment]  # the same for every request: header, rules, examples
+    request: list[Segment]  # this request's instruction and objects
+
+
+STYLES = ("alpaca", "chat")
+
+
+@dataclass(frozen=True)
+class Example:
+    instruction: str
+    objects: tuple[str, ...]  # scene types, rendered with natural_name like a request's
+    plan: str  # the response in the plan format, ending with Done
+
+
+# Two short plans from rooms other than the ones tests ask about: small untuned models copy
+# the format (and the habit of stopping) from these much more than from the rules.
+BUILTIN_EXAMPLES = (
+    Example(
+        instruction="Pour me a glass of wine.",
+        objects=("Fridge", "WineBottle", "Mug", "CounterTop", "Sink", "Apple"),
+        plan=(
+            "Step 1. Move to the counter top (Target: counter top)\n"
+            "Step 2. Grasp the wine bottle (Target: wine bottle)\n"
+            "Step 3. Pour the wine into the mug (Target: wine bottle, mug)\n"
+            "Step 4. Place the wine bottle on the counter top (Target: wine bottle, counter top)\n"
+            "Step 5. Grasp the mug (Target: mug)\n"
+            "Step 6. Move to the person (Target: person)\n"
+            "Done"
+        ),
+    ),
+    Example(
+        instruction="Turn on the desk lamp so I can read.",
+        objects=("Bed", "Desk", "DeskLamp", "Book", "Pillow", "Laptop"),
+        plan=(
+            "Step 1. Move to the desk (Target: desk)\n"
+            "Step 2. Press the switch of the desk lamp (Target: desk lamp)\n"
+            "Step 3. Grasp the book (Target: book)\n"
+            "Step 4. Move to the person (Target: person)\n"
+            "Done"
+        ),
+    ),
+)
+
+
+def _example(item: object, where: str) -> Example:
+    if not isinstance(item, dict) or set(item) != {"instruction", "objects", "plan"}:
+        raise TapaError(ErrorCode.INVALID, f"{where}: an example needs exactly instruction, objects and plan")
+    instruction, objects, plan = item["instruction"], item["objects"], item["plan"]
+    if not isinstance(instruction, str) or not isinstance(plan, str) or not isinstance(objects, list):
+        raise TapaError(ErrorCode.INVALID, f"{where}: instruction and plan are strings, objects a list of strings")
+    if not instruction.strip() or not objects or not all(isinstance(o, str) and o.strip() for o in objects):
+        raise TapaError(ErrorCode.INVALID, f"{where}: instruction and objects must not be empty")
+    parsed = parse_plan(plan, objects)
+    if not parsed.steps or not parsed.done or parsed.unknown_targets or parsed.unparsable:
+        raise TapaError(
+            ErrorCode.INVALID,
+            f"{where}: the plan must be 'Step N. ... (Target: ...)' lines over the listed objects, then Done "
+            f"(unknown targets {parsed.unknown_targets}, unreadable lines {parsed.unparsable})",
+        )
+    return Example(one_line(instruction), tuple(objects), plan.strip())
+
+
+def load_examples(path: str | Path) -> tuple[Example, ...]:
+    """Few-shot examples from TOML (``[[example]]`` tables) or JSON (a list, or ``{"example": [...]}``)."""
+    p = Path(path).expanduser()
+    try:
+        text = p.read_text()
+        data = json.loads(text) if p.suffix == ".json" else tomllib.loads(text)
+    except (OSError, ValueError) as exc:  # TOMLDecodeError and JSONDecodeError are ValueErrors
+        raise TapaError(ErrorCode.INVALID, f"few-shot examples {p}: {exc}") from None
+    items = data.get("example") if isinstance(data, dict) else data
+    if not isinstance(items, list):
+        raise TapaError(ErrorCode.INVALID, f"few-shot examples {p}: expected a list of examples under 'example'")
+    return tuple(_example(item, f"{p} example {n + 1}") for n, item in enumerate(items))
+
+
+_SENTINEL = re.compile("\x1e(\\d+)\x1f")
+
+
+class PromptBuilder:
+    """Renders (instruction, objects) into segments, constant part first."""
+
+    def __init__(
+        self,
+        style: str,
+        examples: tuple[Example, ...],
+        chat_template: str | None = None,
+        bos_token: str = "",
+        eos_token: str = "",
+    ):
+        if style not in STYLES:
+            raise TapaError(ErrorCode.INVALID, f"prompt style {style!r} is unknown: use {' or '.join(STYLES)}")
+        if style == "chat" and not chat_template:
+            raise TapaError(ErrorCode.BAD_MODEL, "prompt = 'chat' needs a model with a chat template; use 'alpaca'")
+        self.style = style
+        self.examples = examples
+        self._chat = (
+            Jinja2ChatFormatter(chat_template, eos_token=eos_token, bos_token=bos_token) if style == "chat" else None
+        )
+
+    def build(self, instruction: str, objects: list[str]) -> Prompt:
+        if self._chat is not None:
+            return self._chat_prompt(instruction, objects)
+        # tapa_shared.prompts is the few_shot = 0 form (what a tuned model is trained on); examples
+        # go between its constant prefix and the request, as earlier turns of the same template.
+        prefix, request = prompt_segments(instruction, objects)
+        for ex in self.examples:
+            prefix += prompt_segments(ex.instruction, ex.objects)[1] + ex.plan + "\n\n"
+        return Prompt([(prefix, False)], [(request, False)])
+
+    @staticmethod
+    def _user(instruction: str, objects: str) -> str:
+        return f"Instruction: {instruction}\nInput: {objects}"
+
+    def _chat_prompt(self, instruction: str, objects: list[str]) -> Prompt:
+        contents = [RULES]
+        roles = ["system"]
+        for ex in self.examples:
+            contents += [self._user(ex.instruction, render_objects(ex.objects)), ex.plan]
+            roles += ["user", "assistant"]
+        contents.append(self._user(instruction, render_objects(objects)))
+        roles.append("user")
+        # Render with sentinels in place of the contents, then split: template text may hold
+        # control tokens, contents are tokenized as plain text.
+        messages = [{"role": r, "content": f"\x1e{n}\x1f"} for n, r in enumerate(roles)]
+        rendered = self._chat(messages=messages).prompt
+        segments: list[Segment] = []
+        for n, part in enumerate(_SENTINEL.split(rendered)):
+            if n % 2:
+                segments.append((contents[int(part)], False))
+            elif part:
+                segments.append((part, True))
+        # Everything before the request's own content is the constant prefix.
+        return Prompt(segments[: -2 if segments[-1][1] else -1], segments[-2 if segments[-1][1] else -1 :])

@@ -102,7 +102,10 @@ class Planner:
         examples = load_examples(cfg.examples_path) if cfg.examples_path else BUILTIN_EXAMPLES
         bos = self.llm.detokenize([self.llm.token_bos()], special=True).decode("utf-8", "replace")
         eos = self.llm.detokenize([self.llm.token_eos()], special=True).decode("utf-8", "replace")
-        shots = cfg.few_shot if cfg.few_shot is not None else 0 if self.model.lora_path else UNTUNED_FEW_SHOT
+        # Unset few_shot follows the model: a tuned (adapted) model was trained on the bare prompt.
+        shots = cfg.few_shot
+        if shots is None:
+            shots = 0 if self.model.lora_path else UNTUNED_FEW_SHOT
         self.prompt = PromptBuilder(cfg.prompt, examples[: max(shots, 0)], self.model.chat_template, bos, eos)
         self._vocab = self.llm._model.vocab  # no public accessor; needed to check grammars and end tokens
         self._lock = threading.Lock()

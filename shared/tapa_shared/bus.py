@@ -28,6 +28,7 @@ import zenoh
 from . import codec, keys
 from .config import BusConfig, RouterConfig
 from .errors import ErrorCode, TapaError
+from .endpoint import Endpoint
 from .schemas import Message, Progress
 
 log = logging.getLogger("tapa.bus")
@@ -141,8 +142,8 @@ def request(
             # second matching queryable that died mid-query (the full timeout).
             final = item
             break
-    if final is None:
-        raise TapaError(ErrorCode.INTERNAL, f"{key} sent progress but no final reply")
+    if final is None:  # the service answered, then went away (killed mid-request)
+        raise TapaError(ErrorCode.UNAVAILABLE, f"{key} sent progress but no final reply: the service went away")
     return final
 
 
@@ -168,8 +169,14 @@ class LiveSet:
             return set(self._alive)
 
     def instances(self, service: str) -> list[str]:
-        prefix = f"tapa/alive/{service}/"
-        return sorted(k[len(prefix) :] for k in self.keys() if k.startswith(prefix))
+        return sorted(p[1] for p in map(keys.alive_parts, self.keys()) if p is not None and p[0] == service)
+
+    def by_service(self) -> dict[str, list[str]]:
+        """{service: [instance ids]} of every well-formed token (others are ignored)."""
+        found: dict[str, list[str]] = {}
+        for parts in sorted(filter(None, map(keys.alive_parts, self.keys()))):
+            found.setdefault(parts[0], []).append(parts[1])
+        return found
 
     def wait_for(self, predicate: Callable[[set[str]], bool], timeout: float) -> bool:
         deadline = time.monotonic() + timeout
@@ -190,11 +197,8 @@ class LiveSet:
 
 @dataclass
 class _Route:
-    key: str
-    request_type: Any
+    endpoint: Endpoint
     handler: Handler
-    max_bytes: int
-    streaming: bool
     jobs: queue.Queue
 
 
@@ -203,12 +207,19 @@ def default_instance_id() -> str:
 
 
 class Service:
-    """A running process on the bus: session + liveliness token + queryables."""
+    """A running process on the bus: session + liveliness token + the endpoints it serves.
 
-    def __init__(self, name: str, bus: BusConfig, instance: str | None = None):
+    ``max_request_bytes`` bounds every request it decodes (the ``[<service>]`` config's field of
+    that name); a bigger one is answered ``too_large`` before it is decoded.
+    """
+
+    def __init__(
+        self, name: str, bus: BusConfig, instance: str | None = None, max_request_bytes: int = codec.DEFAULT_MAX_BYTES
+    ):
         self.name = name
         self.instance = keys.check_chunk(instance or default_instance_id(), "instance id")
         self.bus = bus
+        self.max_request_bytes = max_request_bytes
         self.session = open_session(bus, f"{name}/{self.instance}")
         self._stop = threading.Event()
         self._routes: list[_Route] = []
@@ -216,23 +227,26 @@ class Service:
         self._threads: list[threading.Thread] = []
         self._token = None
 
-    def queryable(
-        self,
-        key: str,
-        request_type: Any,
-        handler: Handler,
-        *,
-        workers: int = 2,
-        queue_size: int = 64,
-        max_bytes: int = codec.DEFAULT_MAX_BYTES,
-        streaming: bool = False,
-    ) -> None:
-        """Serve ``key``. ``handler(request, key)`` or, with ``streaming``, ``handler(request, key, emit)``."""
-        route = _Route(key, request_type, handler, max_bytes, streaming, queue.Queue(maxsize=queue_size))
+    def expr(self, endpoint: Endpoint) -> str:
+        """The key expression this instance serves ``endpoint`` on (its own id as the ``replica``)."""
+        return endpoint.expr(replica=self.instance) if endpoint.replicated else endpoint.expr()
+
+    def serve(self, endpoint: Endpoint, handler: Handler, *, workers: int = 1, queue_size: int = 64) -> None:
+        """Serve ``endpoint``: ``handler(request, **parts)``, with ``emit`` first if it streams.
+
+        ``parts`` are the key's named chunks (``scene="FloorPlan21"``); a replicated endpoint is
+        served on this instance's own key. At most ``workers`` requests run at once and
+        ``queue_size`` more wait; the next one is answered ``busy``.
+        """
+        if endpoint.owner != self.name:
+            raise ValueError(f"{endpoint.name} belongs to {endpoint.owner}; {self.name} cannot serve it")
+        route = _Route(endpoint, handler, queue.Queue(maxsize=queue_size))
         self._routes.append(route)
-        self._queryables.append(self.session.declare_queryable(key, lambda q, r=route: self._accept(r, q)))
+        self._queryables.append(
+            self.session.declare_queryable(self.expr(endpoint), lambda q, r=route: self._accept(r, q))
+        )
         for n in range(workers):
-            t = threading.Thread(target=self._work, args=(route,), name=f"{self.name}:{key}:{n}", daemon=True)
+            t = threading.Thread(target=self._work, args=(route,), name=f"{self.name}:{endpoint.name}:{n}", daemon=True)
             t.start()
             self._threads.append(t)
 
@@ -263,20 +277,22 @@ class Service:
     def _serve(self, route: _Route, query: zenoh.Query) -> None:
         fmt: codec.Format = "msgpack"
         key = str(query.key_expr)
+        endpoint = route.endpoint
         try:
             fmt = codec.format_of(str(query.encoding) if query.encoding is not None else "")
+            parts = {k: v for k, v in endpoint.parse(key).items() if k != "replica"}
             data = query.payload.to_bytes() if query.payload is not None else b""
             if not data:
                 raise TapaError(ErrorCode.MALFORMED, f"empty payload: {key} needs a request message")
-            request_msg = codec.decode(data, route.request_type, fmt, route.max_bytes)
-            if route.streaming:
+            request_msg = codec.decode(data, endpoint.request, fmt, self.max_request_bytes)
+            if endpoint.streaming:
 
                 def emit(progress: Progress) -> None:
                     query.reply(key, codec.encode(progress, fmt), encoding=zenoh.Encoding(codec.mime_of(fmt)))
 
-                result = route.handler(request_msg, key, emit)
+                result = route.handler(request_msg, emit, **parts)
             else:
-                result = route.handler(request_msg, key)
+                result = route.handler(request_msg, **parts)
             query.reply(key, codec.encode(result, fmt), encoding=zenoh.Encoding(codec.mime_of(fmt)))
         except TapaError as exc:
             log.info("%s: %s -> %s", self.name, key, exc)
@@ -293,15 +309,15 @@ class Service:
             log.warning("could not send error reply (query gone?)")
 
     def announce(self) -> None:
-        """Declare the liveliness token: call once every queryable is declared."""
+        """Declare the liveliness token: call once every endpoint is served."""
         self._token = self.session.liveliness().declare_token(keys.alive(self.name, self.instance))
-        log.info("%s/%s alive", self.name, self.instance)
+        log.info("%s/%s alive: %s", self.name, self.instance, ", ".join(r.endpoint.name for r in self._routes) or "-")
 
     def stop(self) -> None:
         self._stop.set()
 
-    def run(self) -> None:
-        """Announce, then block until SIGTERM/SIGINT or ``stop()``; always closes the session."""
+    def run(self, cleanup: Callable[[], None] | None = None) -> None:
+        """Announce, block until SIGTERM/SIGINT or ``stop()``, then ``cleanup()``; always closes the session."""
         for sig in (signal.SIGTERM, signal.SIGINT):
             signal.signal(sig, lambda *_: self._stop.set())
         try:
@@ -309,7 +325,11 @@ class Service:
             while not self._stop.wait(0.2):
                 pass
         finally:
-            self.close()
+            try:
+                if cleanup is not None:
+                    cleanup()
+            finally:
+                self.close()
 
     def close(self) -> None:
         self._stop.set()

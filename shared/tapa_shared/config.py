@@ -41,6 +41,14 @@ class BusConfig:
 
 
 @dataclasses.dataclass
+class ServiceConfig:
+    """The fields every service's table has (``[sim]``, ``[planner]``, ...): its configs extend it."""
+
+    instance: str = ""  # id in its keys and liveliness token; default <host>-<pid>
+    max_request_bytes: int = 1 << 20  # larger requests are answered too_large, never decoded
+
+
+@dataclasses.dataclass
 class RouterConfig:
     listen: list[str] = dataclasses.field(default_factory=lambda: ["tcp/127.0.0.1:7447"])
     multicast: bool = False

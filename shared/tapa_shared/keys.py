@@ -1,83 +1,151 @@
-"""The Zenoh key space of TaPA, in one place.
+"""The Zenoh key space of TaPA, in one place: every endpoint, and who serves and calls it.
 
-| key expression                   | kind       | request -> reply                                   |
-|----------------------------------|------------|----------------------------------------------------|
-| tapa/sim/scenes                  | queryable  | ScenesRequest -> ScenesReply                       |
-| tapa/sim/vocabulary              | queryable  | VocabularyRequest -> VocabularyReply               |
-| tapa/sim/<scene>/reachable       | queryable  | ReachableRequest -> ReachableReply                 |
-| tapa/sim/<scene>/frame           | queryable  | FrameRequest -> FrameReply                         |
-| tapa/sim/<scene>/truth           | queryable  | TruthRequest -> TruthReply (evaluation only)       |
-| tapa/sim/<scene>/map             | queryable  | MapRequest -> MapReply (top-down plan as PNG)      |
-| tapa/explorer/explore            | queryable  | ExploreRequest -> Progress* then ExploreReply      |
-| tapa/detector/<replica>/detect   | queryable  | DetectRequest -> DetectReply                       |
-| tapa/planner/plan                | queryable  | PlanRequest -> Progress* then PlanReply            |
-| tapa/plan                        | queryable  | GatewayPlanRequest -> Progress* then GatewayPlanReply |
-| tapa/explore                     | queryable  | ExploreRequest -> Progress* then ExploreReply (gateway, stored) |
-| tapa/scenes/<scene>/objects      | queryable  | SceneObjectsRequest -> SceneObjectsReply (gateway) |
-| tapa/alive/<service>/<id>        | liveliness | token held by every running process                |
+Each endpoint is declared once here (``endpoint.Endpoint``); services serve them with
+``Service.serve`` and call them with ``Client.call``, which refuses an endpoint the caller
+has not declared in ``COMPONENTS``. The README's key table is ``key_table()`` (a test keeps
+them equal) and ``tapa graph`` draws ``COMPONENTS``.
 
-Scenes sit in the key (not only in the payload) so that access control and
-monitoring tools can see which scene a request concerns.
+Scenes sit in the key (not only in the payload) so that access control and monitoring tools
+can see which scene a request concerns; replicas sit in the key because Zenoh does not
+balance load across queryables (see ``client.py``).
 """
 
 from __future__ import annotations
 
-import re
+from .endpoint import Component, Endpoint, Retry, check_chunk
+from .errors import ErrorCode
+from .schemas import (
+    DetectReply,
+    DetectRequest,
+    ExploreReply,
+    ExploreRequest,
+    FrameReply,
+    FrameRequest,
+    GatewayPlanReply,
+    GatewayPlanRequest,
+    MapReply,
+    MapRequest,
+    PlanReply,
+    PlanRequest,
+    ReachableReply,
+    ReachableRequest,
+    SceneObjectsReply,
+    SceneObjectsRequest,
+    ScenesReply,
+    ScenesRequest,
+    TruthReply,
+    TruthRequest,
+    VocabularyReply,
+    VocabularyRequest,
+)
 
 ROOT = "tapa"
 
-SIM_SCENES = "tapa/sim/scenes"
-SIM_VOCABULARY = "tapa/sim/vocabulary"
-SIM_REACHABLE_ANY = "tapa/sim/*/reachable"
-SIM_FRAME_ANY = "tapa/sim/*/frame"
-SIM_TRUTH_ANY = "tapa/sim/*/truth"
-SIM_MAP_ANY = "tapa/sim/*/map"
+# A short request to a service that restarts in seconds: try again, briefly.
+_QUICK_RETRY = Retry(attempts=3)
+# A replica that died, hung or is full: the frame goes to another one.
+_REPLICA_RETRY = Retry(attempts=6, backoff_s=0.05, max_backoff_s=0.5)
+# Long work: another try only when nobody took it or the service was full; a timeout used the budget.
+_LONG_RETRY = Retry(attempts=2, on=frozenset({ErrorCode.UNAVAILABLE, ErrorCode.BUSY}))
 
-EXPLORER_EXPLORE = "tapa/explorer/explore"
+SIM_SCENES = Endpoint(
+    "sim.scenes", "tapa/sim/scenes", ScenesRequest, ScenesReply, "sim", "scene ids with room types",
+    retry=_QUICK_RETRY,
+)  # fmt: skip
+SIM_VOCABULARY = Endpoint(
+    "sim.vocabulary", "tapa/sim/vocabulary", VocabularyRequest, VocabularyReply, "sim",
+    "object types per room type", retry=_QUICK_RETRY,
+)  # fmt: skip
+SIM_REACHABLE = Endpoint(
+    "sim.reachable", "tapa/sim/{scene}/reachable", ReachableRequest, ReachableReply, "sim",
+    "reachable (x, z) on a grid, and the start pose", retry=_QUICK_RETRY,
+)  # fmt: skip
+SIM_FRAME = Endpoint(
+    "sim.frame", "tapa/sim/{scene}/frame", FrameRequest, FrameReply, "sim",
+    "RGB, depth and instance mask at a pose", retry=_QUICK_RETRY,
+)  # fmt: skip
+SIM_TRUTH = Endpoint(
+    "sim.truth", "tapa/sim/{scene}/truth", TruthRequest, TruthReply, "sim",
+    "ground-truth objects (evaluation only)", retry=_QUICK_RETRY,
+)  # fmt: skip
+SIM_MAP = Endpoint(
+    "sim.map", "tapa/sim/{scene}/map", MapRequest, MapReply, "sim", "top-down plan as PNG", retry=_QUICK_RETRY
+)
+DETECTOR_DETECT = Endpoint(
+    "detector.detect", "tapa/detector/{replica}/detect", DetectRequest, DetectReply, "detector",
+    "labelled boxes for one frame", retry=_REPLICA_RETRY,
+)  # fmt: skip
+EXPLORER_EXPLORE = Endpoint(
+    "explorer.explore", "tapa/explorer/explore", ExploreRequest, ExploreReply, "explorer",
+    "views of a scene, fused into its object list", streaming=True, timeout_s=600.0, retry=_LONG_RETRY,
+)  # fmt: skip
+PLANNER_PLAN = Endpoint(
+    "planner.plan", "tapa/planner/plan", PlanRequest, PlanReply, "planner",
+    "a plan for an instruction and an object list", streaming=True, timeout_s=120.0, retry=_LONG_RETRY,
+)  # fmt: skip
+GATEWAY_PLAN = Endpoint(
+    "gateway.plan", "tapa/plan", GatewayPlanRequest, GatewayPlanReply, "gateway",
+    "explore (or reuse the stored list), then plan", streaming=True, timeout_s=900.0,
+)  # fmt: skip
+GATEWAY_EXPLORE = Endpoint(
+    "gateway.explore", "tapa/explore", ExploreRequest, ExploreReply, "gateway",
+    "explore a scene and store its object list", streaming=True, timeout_s=900.0,
+)  # fmt: skip
+SCENE_OBJECTS = Endpoint(
+    "gateway.scene_objects", "tapa/scenes/{scene}/objects", SceneObjectsRequest, SceneObjectsReply, "gateway",
+    "the latest stored object list of a scene",
+)  # fmt: skip
 
-DETECTOR_DETECT_ANY = "tapa/detector/*/detect"
+ENDPOINTS: tuple[Endpoint, ...] = (
+    SIM_SCENES,
+    SIM_VOCABULARY,
+    SIM_REACHABLE,
+    SIM_FRAME,
+    SIM_TRUTH,
+    SIM_MAP,
+    DETECTOR_DETECT,
+    EXPLORER_EXPLORE,
+    PLANNER_PLAN,
+    GATEWAY_PLAN,
+    GATEWAY_EXPLORE,
+    SCENE_OBJECTS,
+)
 
-PLANNER_PLAN = "tapa/planner/plan"
+def _component(name: str, summary: str, calls: tuple[Endpoint, ...] = ()) -> Component:
+    return Component(name, summary, calls, tuple(e for e in ENDPOINTS if e.owner == name))
 
-GATEWAY_PLAN = "tapa/plan"
-GATEWAY_EXPLORE = "tapa/explore"
-SCENE_OBJECTS_ANY = "tapa/scenes/*/objects"
 
+# Every process kind and client program, with what it calls: the dataflow of the system.
+COMPONENTS: dict[str, Component] = {
+    c.name: c
+    for c in (
+        _component("router", "the Zenoh router every process connects to"),
+        _component("sim", "the 120 iTHOR scenes, rendered on the CPU"),
+        _component("detector", "perception backends, one replica per process"),
+        _component(
+            "explorer",
+            "standing points, views, detector dispatch, fusion",
+            (SIM_VOCABULARY, SIM_REACHABLE, SIM_FRAME, SIM_MAP, DETECTOR_DETECT),
+        ),
+        _component("planner", "llama.cpp with grammar-grounded decoding"),
+        _component(
+            "gateway",
+            "tapa/plan for Zenoh clients, HTTP, web page, SQLite history",
+            (EXPLORER_EXPLORE, PLANNER_PLAN, SIM_SCENES, SIM_TRUTH, SIM_MAP, SIM_FRAME),
+        ),
+        _component("tapa", "the command line for people", (GATEWAY_PLAN, GATEWAY_EXPLORE)),
+        _component(
+            "eval",
+            "TaPA-Bench: judges plans against ground truth",
+            (SIM_SCENES, SIM_TRUTH, EXPLORER_EXPLORE, PLANNER_PLAN),
+        ),
+    )
+}
+
+# --- liveliness ------------------------------------------------------------------------
+
+ALIVE = "tapa/alive/{service}/{instance}"
 ALIVE_ANY = "tapa/alive/**"
-
-# A chunk of a key expression may not contain these (Zenoh reserves them).
-_CHUNK = re.compile(r"^[A-Za-z0-9_.\-]+$")
-
-
-def check_chunk(value: str, what: str) -> str:
-    """Return ``value`` if it is usable as one chunk of a key, else raise ValueError."""
-    if not _CHUNK.match(value):
-        raise ValueError(f"{what} {value!r} cannot be used in a key: use letters, digits, '_', '-', '.'")
-    return value
-
-
-def sim_reachable(scene: str) -> str:
-    return f"tapa/sim/{check_chunk(scene, 'scene')}/reachable"
-
-
-def sim_frame(scene: str) -> str:
-    return f"tapa/sim/{check_chunk(scene, 'scene')}/frame"
-
-
-def sim_truth(scene: str) -> str:
-    return f"tapa/sim/{check_chunk(scene, 'scene')}/truth"
-
-
-def sim_map(scene: str) -> str:
-    return f"tapa/sim/{check_chunk(scene, 'scene')}/map"
-
-
-def detector_detect(replica: str) -> str:
-    return f"tapa/detector/{check_chunk(replica, 'replica')}/detect"
-
-
-def scene_objects(scene: str) -> str:
-    return f"tapa/scenes/{check_chunk(scene, 'scene')}/objects"
 
 
 def alive(service: str, instance: str) -> str:
@@ -88,6 +156,30 @@ def alive_prefix(service: str) -> str:
     return f"tapa/alive/{check_chunk(service, 'service')}/*"
 
 
-def chunk(key: str, index: int) -> str:
-    """The ``index``-th chunk of a concrete key (``chunk('tapa/sim/X/frame', 2) == 'X'``)."""
-    return str(key).split("/")[index]
+def alive_parts(key: str) -> tuple[str, str] | None:
+    """(service, instance) of a liveliness key, or None for a key that is not one of ours."""
+    chunks = str(key).split("/")
+    if len(chunks) != 4 or chunks[:2] != [ROOT, "alive"]:
+        return None
+    try:
+        return check_chunk(chunks[2], "service"), check_chunk(chunks[3], "instance")
+    except ValueError:
+        return None
+
+
+# --- documentation ----------------------------------------------------------------------
+
+
+def _type_name(kind) -> str:
+    return getattr(kind, "__name__", str(kind))
+
+
+def key_table() -> str:
+    """The README's key table, from the declarations (``<part>`` for a named part)."""
+    rows = ["| key expression | served by | request → reply | what |", "|---|---|---|---|"]
+    for e in ENDPOINTS:
+        key = e.template.replace("{", "<").replace("}", ">")
+        flow = f"{_type_name(e.request)} → {'Progress* then ' if e.streaming else ''}{_type_name(e.reply)}"
+        rows.append(f"| `{key}` | {e.owner} | {flow} | {e.summary} |")
+    rows.append("| `tapa/alive/<service>/<id>` | every process | liveliness token | who is running |")
+    return "\n".join(rows)

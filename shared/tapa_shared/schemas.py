@@ -121,9 +121,17 @@ class FrameRequest(Message):
     encoding: ImageEncoding = "raw"
 
 
+class Camera(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
+    """The camera a frame was taken with: what turns a pixel and its depth into a place in the room."""
+
+    height: float  # eye height above the floor, metres
+    fov: float  # vertical field of view, degrees
+
+
 class FrameReply(Message):
     scene: str
     pose: Pose
+    camera: Camera
     rgb: Image | None = None
     depth: Image | None = None  # float32 metres
     mask: Image | None = None  # int32 instance index per pixel, -1 for none

@@ -1,0 +1,163 @@
+"""Calling endpoints: one retry policy and one replica policy for every caller.
+
+Zenoh does not balance load across queryables: with several on one key a query reaches all of
+them. So a replicated endpoint (``tapa/detector/{replica}/detect``) has one key per instance,
+every instance holds a liveliness token ``tapa/alive/<service>/<id>``, and ``Client`` sends each
+request to the live replica with the fewest requests in flight (ties: fewest sent so far, then
+id). A try that fails with a code the endpoint's ``Retry`` names (the replica died, hung or is
+full) goes to another replica; when every live one has failed it waits, bounded, for one.
+"""
+
+from __future__ import annotations
+
+import logging
+import threading
+import time
+from collections import Counter
+from collections.abc import Callable
+from typing import Any
+
+import zenoh
+
+from . import keys
+from .bus import LiveSet, request
+from .endpoint import Endpoint, Retry
+from .errors import ErrorCode, TapaError
+from .schemas import Message, Progress
+
+log = logging.getLogger("tapa.client")
+
+OnProgress = Callable[[Progress], None]
+
+
+class Client:
+    """The calls one component makes (``keys.COMPONENTS[caller].calls``), over one session."""
+
+    def __init__(self, session: zenoh.Session, caller: str, wait_s: float = 30.0):
+        if caller not in keys.COMPONENTS:
+            raise ValueError(f"unknown component {caller!r}: declare it in tapa_shared.keys.COMPONENTS")
+        self.session = session
+        self.component = keys.COMPONENTS[caller]
+        self.wait_s = wait_s
+        self._live: LiveSet | None = None
+        self._lock = threading.Lock()
+        self.in_flight: Counter[tuple[str, str]] = Counter()
+        self.sent: Counter[tuple[str, str]] = Counter()
+        self.failures: Counter[tuple[str, str]] = Counter()
+
+    # --- who is alive ----------------------------------------------------------------
+
+    @property
+    def live(self) -> LiveSet:
+        with self._lock:
+            if self._live is None:
+                self._live = LiveSet(self.session, keys.ALIVE_ANY)
+            return self._live
+
+    def instances(self, service: str) -> list[str]:
+        return self.live.instances(service)
+
+    def require(self, service: str) -> list[str]:
+        """The live instances of ``service``; ``unavailable`` naming it when there is none."""
+        found = self.instances(service)
+        if not found:
+            raise TapaError(
+                ErrorCode.UNAVAILABLE,
+                f"the {service} service is not running (no liveliness token under {keys.alive_prefix(service)}); "
+                "start it or run 'tapa up'",
+                {"service": service},
+            )
+        return found
+
+    def wait_for(self, service: str, timeout: float | None = None) -> list[str]:
+        """Block (bounded) until ``service`` has a live instance; ``unavailable`` if none comes."""
+        wait = self.wait_s if timeout is None else timeout
+        if not self.live.wait_for(lambda _: bool(self.instances(service)), wait):
+            raise TapaError(
+                ErrorCode.UNAVAILABLE,
+                f"no {service} instance is alive (waited {wait:g} s for {keys.alive_prefix(service)}): "
+                f"start one with 'tapa-{service} serve' or 'tapa up'",
+                {"service": service},
+            )
+        return self.instances(service)
+
+    # --- calling ---------------------------------------------------------------------
+
+    def call(
+        self,
+        endpoint: Endpoint,
+        message: Message,
+        *,
+        timeout: float | None = None,
+        on_progress: OnProgress | None = None,
+        deadline: float | None = None,
+        **parts: str,
+    ) -> Any:
+        """Request ``message`` from ``endpoint`` (key ``parts`` by name) and return its final reply.
+
+        ``timeout`` bounds each try (default: the endpoint's); ``deadline`` (``time.monotonic()``)
+        bounds them all. Progress partials go to ``on_progress``, with a ``retry`` event before a
+        try again, so a stream reader knows the steps it saw may come once more.
+        """
+        if endpoint not in self.component.calls:
+            raise ValueError(f"{self.component.name} does not declare a call to {endpoint.name} (tapa_shared.keys)")
+        policy = endpoint.retry
+        per_try = endpoint.timeout_s if timeout is None else timeout
+        avoid: set[str] = set()
+        backoff = policy.backoff_s
+        attempt = 0
+        while True:
+            attempt += 1
+            replica = self._choose(endpoint.owner, avoid) if endpoint.replicated and "replica" not in parts else None
+            key_parts = {**parts, "replica": replica} if replica else parts
+            limit = per_try if deadline is None else max(0.1, min(per_try, deadline - time.monotonic()))
+            try:
+                reply = request(self.session, endpoint.key(**key_parts), message, endpoint.reply, limit, on_progress)
+                return reply
+            except TapaError as exc:
+                exc.details.setdefault("service", endpoint.owner)
+                if not _again(exc, attempt, policy, deadline, backoff):
+                    raise
+                where = f"replica {replica}" if replica else endpoint.owner
+                log.warning("%s: %s answered %s, trying again (%d)", endpoint.name, where, exc.code, attempt)
+                if replica:
+                    avoid.add(replica)
+                    with self._lock:
+                        self.failures[endpoint.owner, replica] += 1
+                if on_progress is not None:
+                    on_progress(Progress(stage="retry", done=attempt, message=f"{where}: {exc.message}"))
+                if exc.code == ErrorCode.BUSY or replica is None:
+                    time.sleep(backoff)
+                    backoff = min(backoff * 2, policy.max_backoff_s)
+            finally:
+                if replica:
+                    with self._lock:
+                        self.in_flight[endpoint.owner, replica] -= 1
+
+    def _choose(self, service: str, avoid: set[str]) -> str:
+        """The least-loaded live replica not in ``avoid``; waits for one when every live one failed."""
+        for _ in range(2):
+            with self._lock:
+                live = [r for r in self.instances(service) if r not in avoid]
+                if live:
+                    replica = min(live, key=lambda r: (self.in_flight[service, r], self.sent[service, r], r))
+                    self.in_flight[service, replica] += 1
+                    self.sent[service, replica] += 1
+                    return replica
+            self.wait_for(service)
+            avoid.clear()
+        raise TapaError(ErrorCode.UNAVAILABLE, f"no {service} replica is alive", {"service": service})
+
+    def close(self) -> None:
+        with self._lock:
+            if self._live is not None:
+                self._live.close()
+                self._live = None
+
+
+def _again(exc: TapaError, attempt: int, policy: Retry, deadline: float | None, backoff: float) -> bool:
+    if exc.code not in policy.on:
+        return False
+    if deadline is not None and time.monotonic() + backoff >= deadline:
+        return False
+    return attempt < policy.attempts or (exc.code == ErrorCode.BUSY and deadline is not None)

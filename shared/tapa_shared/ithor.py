@@ -1,0 +1,56 @@
+"""The iTHOR floor-plan layout: which numbers are which room type, and the paper's split.
+
+procthor's ``ai2thor-object-metadata.json`` holds 30 floor plans per room type under one key
+each; list index ``i`` is ``FloorPlan(base + i + 1)``. Plans x1–x20 train, x21–x25 validate,
+x26–x30 test (the paper's split). The simulator and the dataset tools both read that file;
+this is the one statement of how it is laid out.
+"""
+
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass
+from typing import Literal
+
+Split = Literal["train", "val", "test"]
+
+
+@dataclass(frozen=True)
+class RoomGroup:
+    metadata_key: str  # key in ai2thor-object-metadata.json
+    room: str  # schemas.RoomType
+    base: int  # FloorPlan(base + 1) .. FloorPlan(base + 30)
+    placement_key: str  # key in procthor's placement-annotations.json
+
+
+ROOMS: tuple[RoomGroup, ...] = (
+    RoomGroup("kitchens", "Kitchen", 0, "inKitchens"),
+    RoomGroup("living_rooms", "LivingRoom", 200, "inLivingRooms"),
+    RoomGroup("bedrooms", "Bedroom", 300, "inBedrooms"),
+    RoomGroup("bathrooms", "Bathroom", 400, "inBathrooms"),
+)
+ROOM_TYPES = tuple(r.room for r in ROOMS)
+PLANS_PER_ROOM = 30
+SPLITS: dict[str, range] = {"train": range(1, 21), "val": range(21, 26), "test": range(26, 31)}
+
+
+def scene_name(group: RoomGroup, local: int) -> str:
+    """``FloorPlan<base + local>`` for the ``local``-th plan (1-based) of a room group."""
+    return f"FloorPlan{group.base + local}"
+
+
+def locate(scene: str) -> tuple[RoomGroup, int]:
+    """(room group, local number 1..30) of an iTHOR scene id; ValueError for anything else."""
+    match = re.fullmatch(r"FloorPlan([1-9][0-9]{0,2})", scene) if isinstance(scene, str) else None
+    number = int(match[1]) if match else -1
+    group = next((g for g in ROOMS if g.base == number // 100 * 100), None)
+    local = number % 100
+    if group is None or not 1 <= local <= PLANS_PER_ROOM:
+        raise ValueError(f"{scene!r} is not an iTHOR floor plan (FloorPlan1-30, 201-230, 301-330, 401-430)")
+    return group, local
+
+
+def split_of(scene: str) -> Split:
+    """``"FloorPlan224"`` -> ``"val"``; ValueError for anything that is not an iTHOR plan."""
+    _, local = locate(scene)
+    return next(s for s, r in SPLITS.items() if local in r)  # type: ignore[return-value]

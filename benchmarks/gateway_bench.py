@@ -50,7 +50,7 @@ def _summary(values: list[float]) -> dict[str, float]:
 
 def _plan(session, request: GatewayPlanRequest) -> tuple[float, GatewayPlanReply]:
     t0 = time.perf_counter()
-    reply = bus.request(session, keys.GATEWAY_PLAN, request, GatewayPlanReply, timeout=900)
+    reply = bus.request(session, keys.GATEWAY_PLAN.key(), request, GatewayPlanReply, timeout=900)
     return time.perf_counter() - t0, reply
 
 

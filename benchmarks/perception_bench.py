@@ -49,9 +49,9 @@ from tapa_detector.config import DetectorConfig
 from tapa_detector.service import Detector
 from tapa_explorer import fusion
 from tapa_explorer.config import ExplorerConfig
-from tapa_explorer.dispatch import ReplicaPool
 from tapa_explorer.engine import Explorer, frame_id, locations_of
 from tapa_shared import bus, keys
+from tapa_shared.client import Client
 from tapa_shared.config import BusConfig, RouterConfig
 from tapa_shared.schemas import (
     DetectRequest,
@@ -187,7 +187,7 @@ def explore_both(stack: Stack, explorer: Explorer, noisy: Detector, scene: str, 
                 seed=params.seed,
             )
         )
-        where = locations_of(view.frame, reply.detections, explorer.config)
+        where = locations_of(view.frame, reply.detections)
         noisy_views[view.index] = fusion.View(view.index, view.point, reply.detections, where)
         exact_views[view.index] = fusion.View(view.index, view.point, view.detect.detections, view.locations)
 
@@ -201,7 +201,9 @@ _ROOMS: dict[str, str] = {}
 
 def _room(stack: Stack, scene: str) -> str:
     if scene not in _ROOMS:
-        _ROOMS[scene] = bus.request(stack.session, keys.sim_reachable(scene), ReachableRequest(), ReachableReply).room
+        _ROOMS[scene] = bus.request(
+            stack.session, keys.SIM_REACHABLE.key(scene=scene), ReachableRequest(), ReachableReply
+        ).room
     return _ROOMS[scene]
 
 
@@ -214,7 +216,7 @@ def ablation(stack: Stack, scenes: list[str], settings) -> list[dict]:
     bar = tqdm(total=len(scenes) * len(runs), unit="run", file=sys.stderr)
     try:
         for scene in scenes:
-            truth = bus.request(stack.session, keys.sim_truth(scene), TruthRequest(), TruthReply)
+            truth = bus.request(stack.session, keys.SIM_TRUTH.key(scene=scene), TruthRequest(), TruthReply)
             everything, by_rule = truth_types(truth)
             visible: set[str] = set()
             for label, strategy, overrides in runs:
@@ -294,7 +296,7 @@ def summarise(rows: list[dict], settings) -> dict:
 
 def sample_requests(stack: Stack, scene: str, n: int, width: int, height: int) -> list[DetectRequest]:
     """Real frames (RGB + mask) from the sim, as DetectRequests the way the explorer builds them."""
-    reach = bus.request(stack.session, keys.sim_reachable(scene), ReachableRequest(grid=0.5), ReachableReply)
+    reach = bus.request(stack.session, keys.SIM_REACHABLE.key(scene=scene), ReachableRequest(grid=0.5), ReachableReply)
     vocab = Explorer(stack.session, ExplorerConfig()).vocabulary(reach.room)
     out = []
     for i in range(n):
@@ -302,7 +304,7 @@ def sample_requests(stack: Stack, scene: str, n: int, width: int, height: int) -
         pose = Pose(x=x, z=z, rotation=float((i * 60) % 360), horizon=30.0)
         frame = bus.request(
             stack.session,
-            keys.sim_frame(scene),
+            keys.SIM_FRAME.key(scene=scene),
             FrameRequest(pose=pose, width=width, height=height, include=["rgb", "mask"]),
             FrameReply,
             timeout=60,
@@ -314,7 +316,7 @@ def sample_requests(stack: Stack, scene: str, n: int, width: int, height: int) -
     return out
 
 
-def run_frames(pool: ReplicaPool, samples: list[DetectRequest], total: int, workers: int, on_done=None):
+def run_frames(client: Client, samples: list[DetectRequest], total: int, workers: int, on_done=None):
     import msgspec
 
     done: dict[str, list[str]] = defaultdict(list)
@@ -322,9 +324,9 @@ def run_frames(pool: ReplicaPool, samples: list[DetectRequest], total: int, work
 
     def one(i: int) -> None:
         req = msgspec.structs.replace(samples[i % len(samples)], frame_id=f"job-{i:05d}")
-        result = pool.detect(req)
+        reply = client.call(keys.DETECTOR_DETECT, req, timeout=60)
         with lock:
-            done[result.reply.frame_id].append(result.replica)
+            done[reply.frame_id].append(reply.replica)
             if on_done:
                 on_done(len(done))
 
@@ -345,13 +347,13 @@ def replicas(stack: Stack, frames: int, scene: str = "FloorPlan21") -> dict:
         live = names[:count]
         for extra in names[count:]:
             stack.stop(extra)
-        pool = ReplicaPool(stack.session, timeout=60)
+        client = Client(stack.session, "explorer")
         time.sleep(0.5)
         try:
-            run_frames(pool, samples, 40, 4)  # warm-up
-            _, elapsed = run_frames(pool, samples, frames, 4 * count)
+            run_frames(client, samples, 40, 4)  # warm-up
+            _, elapsed = run_frames(client, samples, frames, 4 * count)
         finally:
-            pool.close()
+            client.close()
         result[f"fps_{count}"] = frames / elapsed
         result[f"replicas_{count}"] = live
         if count == 1:
@@ -365,7 +367,7 @@ def replicas(stack: Stack, frames: int, scene: str = "FloorPlan21") -> dict:
     for name in names:
         stack.detector(name, "noisy")
     stack.wait_alive("detector", names)
-    pool = ReplicaPool(stack.session, timeout=30)
+    client = Client(stack.session, "explorer")
     time.sleep(0.5)
     killed = threading.Event()
 
@@ -375,9 +377,9 @@ def replicas(stack: Stack, frames: int, scene: str = "FloorPlan21") -> dict:
             stack.stop("tk2", signal.SIGKILL)
 
     try:
-        done, _ = run_frames(pool, samples, frames, 6, kill_at_third)
+        done, _ = run_frames(client, samples, frames, 6, kill_at_third)
     finally:
-        pool.close()
+        client.close()
     for name in list(stack.procs):
         if name.startswith("tk"):
             stack.stop(name)
@@ -388,7 +390,7 @@ def replicas(stack: Stack, frames: int, scene: str = "FloorPlan21") -> dict:
         "done": len(done),
         "lost": frames - len(done),
         "duplicates": sum(len(v) - 1 for v in done.values()),
-        "retried_attempts": int(sum(pool.failures.values())),
+        "retried_attempts": int(sum(client.failures.values())),
     }
     return result
 

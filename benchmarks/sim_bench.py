@@ -26,10 +26,11 @@ from pathlib import Path
 from tapa_shared import bus, keys
 from tapa_shared.config import BusConfig, RouterConfig
 from tapa_shared.schemas import FrameReply, FrameRequest, Pose, ScenesReply, ScenesRequest
-from tapa_sim.backends import BuiltinBackend
 from tapa_sim.config import SimConfig
+from tapa_sim.frames import View
 from tapa_sim.metadata import load_scenes
 from tapa_sim.service import SimHandlers
+from tapa_sim.simulator import BuiltinBackend
 
 ROOT = Path(__file__).resolve().parents[1]
 RESULTS = ROOT / "benchmarks" / "results" / "sim.json"
@@ -59,14 +60,14 @@ def scene_loads() -> dict[str, float]:
         load_scenes(cache)  # parses the 43 MB JSON and writes the compact cache
         first = time.perf_counter() - t
         cached = statistics.median(timed(lambda _: load_scenes(cache), range(5)))
-    backend = BuiltinBackend(lru_size=1)
+    backend = BuiltinBackend(SimConfig(lru_size=1))
     scene_ms = []
     for name in ("FloorPlan1", "FloorPlan21", "FloorPlan201", "FloorPlan301", "FloorPlan401"):
         t = time.perf_counter()
         backend.reachable(name, 0.25)  # navigation raster + lattice
-        s = backend.sim.scene(name)
+        s = backend.scene(name)
         x, z = s.nav.start
-        backend.frame(name, x, z, 0.0, 0.0, 32, 24, 90.0)  # renderer creation + a tiny frame
+        backend.frame(name, Pose(x=x, z=z), View(32, 24, 90.0))  # renderer creation + a tiny frame
         scene_ms.append(time.perf_counter() - t)
     backend.close()
     return {
@@ -119,11 +120,11 @@ def main() -> int:
     loads = scene_loads()
     shm = shm_check()
 
-    cfg = SimConfig(max_pixels=1920 * 1080)
-    backend = BuiltinBackend(cfg.settings(), lru_size=2)
+    cfg = SimConfig(max_pixels=1920 * 1080, lru_size=2)
+    backend = BuiltinBackend(cfg)
     handlers = SimHandlers(backend, cfg)
     tour = poses(backend, args.scene, args.frames)
-    key = keys.sim_frame(args.scene)
+    key = keys.SIM_FRAME.key(scene=args.scene)
 
     endpoint = f"tcp/127.0.0.1:{_free_port()}"
     router = bus.open_router(RouterConfig(listen=[endpoint]))
@@ -141,7 +142,7 @@ def main() -> int:
         deadline = time.monotonic() + 60
         while True:  # wait until the service answers
             try:
-                bus.request(session, keys.SIM_SCENES, ScenesRequest(), ScenesReply, timeout=2.0)
+                bus.request(session, keys.SIM_SCENES.key(), ScenesRequest(), ScenesReply, timeout=2.0)
                 break
             except Exception:
                 if time.monotonic() > deadline:
@@ -154,12 +155,12 @@ def main() -> int:
             for label, include in CHANNELS.items():
                 reqs = [FrameRequest(pose=p, width=width, height=height, include=include) for p in tour]
                 warm = reqs[:5]
-                timed(lambda r: handlers.frame(r, key), warm)
+                timed(lambda r: handlers.frame(r, scene=args.scene), warm)
                 timed(lambda r: bus.request(session, key, r, FrameReply), warm)
                 # Interleaved, so that both paths see the same load from the shared machine.
                 local, remote = [], []
                 for r in reqs:
-                    local += timed(lambda r: handlers.frame(r, key), [r])
+                    local += timed(lambda r: handlers.frame(r, scene=args.scene), [r])
                     remote += timed(lambda r: bus.request(session, key, r, FrameReply), [r])
                 fps_local = 1.0 / statistics.median(local)
                 fps_bus = 1.0 / statistics.median(remote)

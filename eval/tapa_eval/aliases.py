@@ -1,4 +1,4 @@
-"""Which scene objects a written name may mean: the one alias table of TaPA-Bench.
+"""Which scene objects a written name may mean: the judge's alias table of TaPA-Bench.
 
 The paper's judges counted a target as hallucinated only when nothing in the room could be
 meant by it: "mug" and "cup" stand for each other (a hallucination only if neither exists),
@@ -19,6 +19,15 @@ Resolution, in order (each lookup is case-, space-, article- and plural-insensit
 
 A name that resolves to no type at all, or only to types the scene does not have, is a
 hallucination.
+
+The detector has a synonym table of its own (``tapa_detector.labels.SYNONYMS``), and the two are
+independent on purpose: the judge must not inherit the detector's mistakes, or a wrong mapping
+there would become the benchmark's rule for what a plan may call an object. They answer
+different questions: the detector's names the single type a detector's word most likely is
+(narrow: a "glass" is a Cup); this one accepts every type a planner's written word may fairly
+mean (wide: a "glass" is a Cup or a Mug). Neither imports the other;
+``tests/detector/test_label_tables.py`` keeps the reviewed list of words on which they differ,
+so a new difference is a decision, not an accident.
 """
 
 from __future__ import annotations
@@ -47,7 +56,8 @@ KNOWN_TYPES: tuple[str, ...] = (
 )  # fmt: skip
 
 # Synonym phrase -> the types it may mean, best first. An entry for a type's own natural name
-# ("mug", "cup") widens that type too; every other type means only itself.
+# ("mug", "cup") widens that type too; every other type means only itself. Never copied from the
+# detector's table (see the module docstring).
 ALIASES: dict[str, tuple[str, ...]] = {
     # drinking vessels and bottles (the paper: mug ~ cup)
     "mug": ("Mug", "Cup"),

@@ -22,7 +22,8 @@ import msgspec
 from tqdm import tqdm
 
 from tapa_shared.bus import setup_logging
-from tapa_shared.config import BusConfig, ConfigError, load
+from tapa_shared.cli import fail, load_config
+from tapa_shared.config import BusConfig
 from tapa_shared.errors import TapaError
 from tapa_shared.schemas import PlanOptions
 
@@ -89,10 +90,7 @@ def _logging(verbose: bool) -> None:
 
 
 def _configs(path: str | None) -> tuple[BusConfig, EvalConfig]:
-    try:
-        return load(BusConfig, "bus", path), load(EvalConfig, "eval", path)
-    except ConfigError as exc:
-        raise click.UsageError(str(exc)) from None
+    return load_config(BusConfig, "bus", path), load_config(EvalConfig, "eval", path)
 
 
 def _report_problems(problems: Sequence[Problem], source: str, strict: bool) -> None:
@@ -209,10 +207,6 @@ def _eval_config(config_path, openai_url, openai_model, openai_api) -> tuple[Bus
     return bus_cfg, cfg
 
 
-def _fail(exc: TapaError) -> None:
-    raise click.ClickException(f"{exc.code}: {exc.message}")
-
-
 @click.group(cls=_DefaultToRun, context_settings={"help_option_names": ["-h", "--help"]})
 def main() -> None:
     """TaPA-Bench: judge task plans against the simulator's ground truth; the paper's tables.
@@ -261,7 +255,7 @@ def run_cmd(
             _report_problems(scene_problems, tasks_path, strict)
             res = _run_one(label, ready, problems + scene_problems, source, planner, remote, tasks_path, seed)
     except TapaError as exc:
-        _fail(exc)
+        fail(exc)
     if out:
         for path in report.write_run(res, out):
             click.echo(f"wrote {path}", err=True)
@@ -318,7 +312,7 @@ def compare_cmd(
                     err=True,
                 )
     except TapaError as exc:
-        _fail(exc)
+        fail(exc)
     out_dir = Path(out)
     (out_dir / "comparison.md").write_text(report.comparison_markdown(runs, tasks_path))
     (out_dir / "comparison.png").write_bytes(report.chart(runs, "TaPA-Bench comparison"))
@@ -353,7 +347,7 @@ def check_cmd(tasks_path, reference, config_path, strict, as_json) -> None:
             source = _source("truth", 0)
             res = _run_one("reference", ready, problems + scene_problems, source, planner, remote, tasks_path, 0)
     except TapaError as exc:
-        _fail(exc)
+        fail(exc)
     failed = [v for v in res.tasks if not v.success]
     for v in failed:
         why = v.error or "; ".join(c.reason for c in v.counterfactual) or ", ".join(v.hallucinated)
@@ -392,7 +386,7 @@ def judge_cmd(scene, plan_file, goal, init, config_path, as_json) -> None:
         with Remote(bus_cfg) as remote:
             truth = remote.truth(scene)
     except TapaError as exc:
-        _fail(exc)
+        fail(exc)
     verdict = judge_plan(task, text, truth.objects, truth.room)
     if as_json:
         click.echo(msgspec.json.encode(verdict).decode())

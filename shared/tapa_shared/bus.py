@@ -27,8 +27,8 @@ import zenoh
 
 from . import codec, keys
 from .config import BusConfig, RouterConfig
-from .errors import ErrorCode, TapaError
 from .endpoint import Endpoint
+from .errors import ErrorCode, TapaError
 from .schemas import Message, Progress
 
 log = logging.getLogger("tapa.bus")
@@ -88,6 +88,17 @@ def _payload(sample: Any) -> bytes:
     return sample.payload.to_bytes() if sample.payload is not None else b""
 
 
+def _error_of(sample: Any) -> TapaError:
+    """A service's ErrorReply, or Zenoh's own error (a query that timed out gets the text "Timeout")."""
+    encoding = str(sample.encoding) if sample.encoding is not None else ""
+    for fmt in ("msgpack", "json"):
+        if encoding.startswith(codec.mime_of(fmt)):  # services always tag their error replies
+            return codec.decode_error(_payload(sample), fmt)
+    text = _payload(sample).decode("utf-8", "replace").strip()
+    code = ErrorCode.TIMEOUT if text.lower() == "timeout" else ErrorCode.UNAVAILABLE
+    return TapaError(code, f"Zenoh: {text or 'error without a message'} ({encoding or 'no encoding'})")
+
+
 def request_stream(
     session: zenoh.Session,
     key: str,
@@ -114,7 +125,7 @@ def request_stream(
         if reply.ok is not None:
             yield codec.decode(_payload(reply.ok), reply_type, max_bytes=max_bytes)
         else:
-            raise codec.decode_error(_payload(reply.err))
+            raise _error_of(reply.err)
     if not answered:
         waited = time.monotonic() - started
         code = ErrorCode.TIMEOUT if waited >= timeout * 0.95 else ErrorCode.UNAVAILABLE
@@ -147,6 +158,11 @@ def request(
     return final
 
 
+def instances_of(alive: set[str], service: str) -> list[str]:
+    """The instance ids of ``service`` among liveliness keys (malformed ones are ignored)."""
+    return sorted(p[1] for p in map(keys.alive_parts, alive) if p is not None and p[0] == service)
+
+
 class LiveSet:
     """Live instances under a liveliness prefix, kept current by a subscriber with history."""
 
@@ -169,7 +185,7 @@ class LiveSet:
             return set(self._alive)
 
     def instances(self, service: str) -> list[str]:
-        return sorted(p[1] for p in map(keys.alive_parts, self.keys()) if p is not None and p[0] == service)
+        return instances_of(self.keys(), service)
 
     def by_service(self) -> dict[str, list[str]]:
         """{service: [instance ids]} of every well-formed token (others are ignored)."""
@@ -179,6 +195,7 @@ class LiveSet:
         return found
 
     def wait_for(self, predicate: Callable[[set[str]], bool], timeout: float) -> bool:
+        """Block until ``predicate(alive keys)`` holds (it runs under the lock: use its argument only)."""
         deadline = time.monotonic() + timeout
         with self._changed:
             while not predicate(self._alive):
@@ -200,6 +217,16 @@ class _Route:
     endpoint: Endpoint
     handler: Handler
     jobs: queue.Queue
+
+
+def drain(jobs: queue.Queue, stop: threading.Event, handle: Callable[[Any], None]) -> None:
+    """Hand each item of ``jobs`` to ``handle`` until ``stop`` is set (looked at every 0.2 s)."""
+    while not stop.is_set():
+        try:
+            item = jobs.get(timeout=0.2)
+        except queue.Empty:
+            continue
+        handle(item)
 
 
 def default_instance_id() -> str:
@@ -264,15 +291,13 @@ class Service:
             query.drop()
 
     def _work(self, route: _Route) -> None:
-        while not self._stop.is_set():
-            try:
-                query = route.jobs.get(timeout=0.2)
-            except queue.Empty:
-                continue
-            try:
-                self._serve(route, query)
-            finally:
-                query.drop()
+        drain(route.jobs, self._stop, lambda query: self._serve_once(route, query))
+
+    def _serve_once(self, route: _Route, query: zenoh.Query) -> None:
+        try:
+            self._serve(route, query)
+        finally:
+            query.drop()
 
     def _serve(self, route: _Route, query: zenoh.Query) -> None:
         fmt: codec.Format = "msgpack"

@@ -20,38 +20,46 @@ from typing import Any
 import zenoh
 
 from . import keys
-from .bus import LiveSet, request
-from .endpoint import Endpoint, Retry
+from .bus import LiveSet, instances_of, request
+from .endpoint import Component, Endpoint, Retry
 from .errors import ErrorCode, TapaError
 from .schemas import Message, Progress
 
 log = logging.getLogger("tapa.client")
 
 OnProgress = Callable[[Progress], None]
+# How long a new Client's view of the liveliness tokens may still be filling in.
+HISTORY_S = 1.0
 
 
 class Client:
-    """The calls one component makes (``keys.COMPONENTS[caller].calls``), over one session."""
+    """The calls one component makes (``keys.COMPONENTS[caller].calls``), over one session.
 
-    def __init__(self, session: zenoh.Session, caller: str, wait_s: float = 30.0):
-        if caller not in keys.COMPONENTS:
+    ``caller`` is a component's name, or a ``Component`` for a program outside the key space.
+    """
+
+    def __init__(self, session: zenoh.Session, caller: str | Component, wait_s: float = 30.0):
+        if isinstance(caller, str) and caller not in keys.COMPONENTS:
             raise ValueError(f"unknown component {caller!r}: declare it in tapa_shared.keys.COMPONENTS")
         self.session = session
-        self.component = keys.COMPONENTS[caller]
+        self.component = keys.COMPONENTS[caller] if isinstance(caller, str) else caller
         self.wait_s = wait_s
-        self._live: LiveSet | None = None
-        self._lock = threading.Lock()
+        self._live_lock = threading.Lock()
+        self._lock = threading.Lock()  # the counters
         self.in_flight: Counter[tuple[str, str]] = Counter()
         self.sent: Counter[tuple[str, str]] = Counter()
         self.failures: Counter[tuple[str, str]] = Counter()
+        # Subscribed now: the tokens of running services arrive a few milliseconds later.
+        self._live: LiveSet | None = LiveSet(session, keys.ALIVE_ANY)
+        self._live_since = time.monotonic()
 
     # --- who is alive ----------------------------------------------------------------
 
     @property
     def live(self) -> LiveSet:
-        with self._lock:
+        with self._live_lock:
             if self._live is None:
-                self._live = LiveSet(self.session, keys.ALIVE_ANY)
+                raise TapaError(ErrorCode.INTERNAL, "this Client is closed")
             return self._live
 
     def instances(self, service: str) -> list[str]:
@@ -60,6 +68,10 @@ class Client:
     def require(self, service: str) -> list[str]:
         """The live instances of ``service``; ``unavailable`` naming it when there is none."""
         found = self.instances(service)
+        settling = HISTORY_S - (time.monotonic() - self._live_since)
+        if not found and settling > 0:  # a new Client may not have heard every token yet
+            self.live.wait_for(lambda alive: bool(instances_of(alive, service)), settling)
+            found = self.instances(service)
         if not found:
             raise TapaError(
                 ErrorCode.UNAVAILABLE,
@@ -72,7 +84,7 @@ class Client:
     def wait_for(self, service: str, timeout: float | None = None) -> list[str]:
         """Block (bounded) until ``service`` has a live instance; ``unavailable`` if none comes."""
         wait = self.wait_s if timeout is None else timeout
-        if not self.live.wait_for(lambda _: bool(self.instances(service)), wait):
+        if not self.live.wait_for(lambda alive: bool(instances_of(alive, service)), wait):
             raise TapaError(
                 ErrorCode.UNAVAILABLE,
                 f"no {service} instance is alive (waited {wait:g} s for {keys.alive_prefix(service)}): "
@@ -149,7 +161,7 @@ class Client:
         raise TapaError(ErrorCode.UNAVAILABLE, f"no {service} replica is alive", {"service": service})
 
     def close(self) -> None:
-        with self._lock:
+        with self._live_lock:
             if self._live is not None:
                 self._live.close()
                 self._live = None

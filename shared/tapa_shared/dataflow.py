@@ -71,10 +71,16 @@ def png(path: str | Path, components: dict[str, Component] = COMPONENTS) -> Path
     pairs: dict[tuple[str, str], list[str]] = {}
     for caller, callee, name in edges(components):
         pairs.setdefault((caller, callee), []).append(name.split(".", 1)[1])
+    depth = {name: r for r, row in enumerate(rows) for name in row}
     for (caller, callee), names in pairs.items():
         (x0, y0), (x1, y1) = where[caller], where[callee]
-        ax.annotate("", (x1, y1 + 0.035), (x0, y0 - 0.035), arrowprops={"arrowstyle": "->", "color": "#555"})
-        ax.text((x0 + x1) / 2, (y0 + y1) / 2, "\n".join(names), fontsize=7, ha="center", va="center", color="#333",
+        # An arrow past a layer bows outwards, around the boxes of the layer it skips.
+        bow = 0.0 if depth[callee] - depth[caller] < 2 else (0.35 if x1 >= x0 else -0.35)
+        style = {"arrowstyle": "->", "color": "#555", "connectionstyle": f"arc3,rad={bow}"}
+        ax.annotate("", (x1, y1 + 0.035), (x0, y0 - 0.035), arrowprops=style)
+        # The middle of an arc3 curve is half its bow along the normal of the chord.
+        mx, my = (x0 + x1) / 2 + bow / 2 * (y1 - y0), (y0 + y1) / 2 - bow / 2 * (x1 - x0)
+        ax.text(mx, my, "\n".join(names), fontsize=7, ha="center", va="center", color="#333",
                 bbox={"boxstyle": "round", "fc": "white", "ec": "none", "alpha": 0.8})  # fmt: skip
     for name, (x, y) in where.items():
         served = len(components[name].serves)

@@ -111,6 +111,7 @@ ENDPOINTS: tuple[Endpoint, ...] = (
     SCENE_OBJECTS,
 )
 
+
 def _component(name: str, summary: str, calls: tuple[Endpoint, ...] = ()) -> Component:
     return Component(name, summary, calls, tuple(e for e in ENDPOINTS if e.owner == name))
 

@@ -1,11 +1,12 @@
-"""The planner's Alpaca prompt without few-shot examples: what a tuned planner model sees.
+"""The TaPA prompt in the Alpaca form: header, rules and the request segment, in one place.
 
-The planner service owns its prompt (services/planner/tapa_planner/prompt.py, style "alpaca");
-this module reproduces, text for text, the form it takes with ``few_shot = 0`` so that the
-tuner (train/) can train on exactly what the planner will send without importing the service.
-The prompt is two segments tokenized apart, as the planner does: the constant prefix (header
-and rules) and the request (instruction and object list). Changing either means retraining,
-hence ``PROMPT_VERSION``; tests/train checks that both sides still agree.
+The planner (services/planner, ``prompt = "alpaca"``) builds on this: it sends exactly
+``prompt_segments`` to a tuned model, and puts few-shot examples for an untuned one between
+the two segments, as earlier Instruction/Input/Response blocks. The tuner (train/) trains on
+``prompt_segments`` and TaPA-Bench's OpenAI-compatible row (eval/) sends them. The prompt is
+two segments tokenized apart: the constant prefix (header and rules) and the request
+(instruction and object list). Changing either means retraining, hence ``PROMPT_VERSION``;
+tests/train checks that the planner and the tuner turn a request into the same tokens.
 """
 
 from __future__ import annotations

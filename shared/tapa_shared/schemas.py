@@ -35,7 +35,9 @@ Channel = Literal["rgb", "depth", "mask"]
 
 Pixels = Annotated[int, Meta(ge=1, le=4096)]
 ViewPixels = Annotated[int, Meta(ge=16, le=4096)]  # detectors need at least 16×16 views
-SceneId = Annotated[str, Meta(min_length=1, max_length=64, pattern=r"^[A-Za-z0-9_.\-]+$")]
+# Python's ``$`` also matches before a trailing newline ("FloorPlan1\n"); ``(?!\n)`` refuses that and,
+# unlike ``\Z``, is valid in the JSON Schema (ECMA) regex that the OpenAPI document carries.
+SceneId = Annotated[str, Meta(min_length=1, max_length=64, pattern=r"^[A-Za-z0-9_.\-]+(?!\n)$")]
 ObjectName = Annotated[str, Meta(min_length=1, max_length=128)]
 Seed = Annotated[int, Meta(ge=0, le=2**31 - 1)]
 

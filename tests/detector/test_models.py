@@ -21,7 +21,7 @@ from tapa_shared.errors import ErrorCode, TapaError
 from tapa_shared.images import to_image
 from tapa_shared.plans import natural_name
 from tapa_shared.schemas import DetectRequest
-from tapatest import VENV_BIN
+from tapatest import VENV_BIN, bus_env
 
 ARCHES = ["owlvit", "owlv2", "grounding-dino"]
 
@@ -96,12 +96,19 @@ def test_cli_detect_on_an_image_file(tiny_models, tmp_path):
     assert reply["backend"] == "owlv2" and {d["label"] for d in reply["detections"]} <= {"Fridge", "CounterTop"}
 
 
-def test_serve_with_a_bad_model_dir_exits_1_with_a_clear_message(tmp_path):
+def test_serve_with_a_bad_model_dir_exits_1_with_a_clear_message(tmp_path, router_endpoint):
     args = ["serve", "--backend", "grounding-dino", "--model-dir", str(tmp_path / "nope")]
-    out = subprocess.run([str(VENV_BIN / "tapa-detector"), *args], capture_output=True, text=True, timeout=120)
+    env = bus_env(router_endpoint)  # the model loads once the replica is on the bus
+    out = subprocess.run([str(VENV_BIN / "tapa-detector"), *args], capture_output=True, text=True, timeout=120, env=env)
     assert out.returncode == 1
     assert "does not exist" in out.stderr
     unknown = subprocess.run(
         [str(VENV_BIN / "tapa-detector"), "serve", "--backend", "yolo"], capture_output=True, text=True, timeout=60
     )
     assert unknown.returncode == 2 and "yolo" in unknown.stderr
+    # The same from a variable (or a config file), which no click.Choice guards.
+    from_env = subprocess.run(
+        [str(VENV_BIN / "tapa-detector"), "serve"],
+        capture_output=True, text=True, timeout=60, env=bus_env(router_endpoint, TAPA_DETECTOR_BACKEND="yolo"),
+    )  # fmt: skip
+    assert from_env.returncode == 2 and "unknown backend 'yolo'" in from_env.stderr

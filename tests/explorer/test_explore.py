@@ -3,12 +3,18 @@
 from __future__ import annotations
 
 import json
+import os
+import signal
 import subprocess
+from concurrent.futures import ThreadPoolExecutor
 
 import pytest
 
+from tapa_explorer.config import ExplorerConfig
+from tapa_explorer.engine import Explorer
 from tapa_shared import keys
-from tapa_shared.bus import request, request_stream
+from tapa_shared.bus import LiveSet, open_session, request, request_stream
+from tapa_shared.config import BusConfig
 from tapa_shared.errors import ErrorCode, TapaError
 from tapa_shared.schemas import (
     ExploreParams,
@@ -21,12 +27,12 @@ from tapa_shared.schemas import (
     TruthReply,
     TruthRequest,
 )
-from tapatest import VENV_BIN, bus_env
+from tapatest import VENV_BIN, bus_env, free_port, wait_alive, wait_until
 
 
 def _explore(session, scene: str, strategy: str = "blockwise", **params) -> tuple[list[Progress], ExploreReply]:
     message = ExploreRequest(scene=scene, strategy=strategy, params=ExploreParams(**params))
-    items = list(request_stream(session, keys.EXPLORER_EXPLORE, message, ExploreStream, timeout=300))
+    items = list(request_stream(session, keys.EXPLORER_EXPLORE.key(), message, ExploreStream, timeout=300))
     return [i for i in items if isinstance(i, Progress)], items[-1]
 
 
@@ -40,11 +46,11 @@ def test_exact_blockwise_exploration_lists_only_objects_of_the_scene(stack, scen
     assert sorted(p.done for p in views) == list(range(1, reply.n_images + 1))
     assert len({v.frame_id for v in reply.views}) == reply.n_images  # each frame once
     assert {v.replica for v in reply.views} <= {"xd1", "xd2"}
-    reach = request(stack, keys.sim_reachable(scene), ReachableRequest(grid=0.75), ReachableReply).positions
+    reach = request(stack, keys.SIM_REACHABLE.key(scene=scene), ReachableRequest(grid=0.75), ReachableReply).positions
     assert {(p.x, p.z) for p in reply.poses} <= {tuple(p) for p in reach}
     assert 1 <= reply.k <= 12 and len(reply.wcss) <= 12
 
-    truth = request(stack, keys.sim_truth(scene), TruthRequest(), TruthReply)
+    truth = request(stack, keys.SIM_TRUTH.key(scene=scene), TruthRequest(), TruthReply)
     types = {o.object_type for o in truth.objects}
     names = [o.name for o in reply.objects]
     assert names and set(names) <= types  # exact perception: nothing that is not there
@@ -61,9 +67,10 @@ def test_bad_requests_fail_before_any_work(stack):
 
     assert code(rotation=7) == ErrorCode.INVALID
     assert code(scene="FloorPlan999") == ErrorCode.UNKNOWN_SCENE
+    assert code(scene="FloorPlan21\n") == ErrorCode.INVALID  # a trailing newline is no scene id
     for bad in ({"grid": 0.0}, {"ratio": 0.0}, {"ratio": 150.0}, {"rotation": 0}):
         with pytest.raises(TapaError) as info:  # schema bounds: the explorer rejects what the client may send
-            request(stack, keys.EXPLORER_EXPLORE, _unchecked(bad), ExploreReply, timeout=30)
+            request(stack, keys.EXPLORER_EXPLORE.key(), _unchecked(bad), ExploreReply, timeout=30)
         assert info.value.code == ErrorCode.INVALID, bad
     # and it keeps serving
     _, reply = _explore(stack, "FloorPlan21", "centre", rotation=120)
@@ -98,3 +105,49 @@ def test_cli_explore_prints_objects_and_writes_views_and_contact_sheet(stack, ro
         capture_output=True, text=True, env=env, timeout=60,
     )  # fmt: skip
     assert usage.returncode == 2 and "divide 360" in usage.stderr
+
+
+def test_a_replica_killed_mid_frame_costs_a_retry_and_the_view_records_it(stack, router_endpoint, processes):
+    # "xa" sorts before xd1 and xd2, so the least-loaded choice sends it the first frame; stopped, it holds
+    # that frame until it is killed.
+    env = bus_env(router_endpoint, TAPA_DETECTOR_EMBEDDING="false")
+    processes.start("xa", [str(VENV_BIN / "tapa-detector"), "serve", "--id", "xa"], env)
+    wait_alive(stack, "detector", count=3, timeout=60)
+    os.killpg(processes.procs["xa"].pid, signal.SIGSTOP)
+    explorer = Explorer(stack, ExplorerConfig())
+    message = ExploreRequest(scene="FloorPlan21", strategy="centre", params=ExploreParams(rotation=120))
+    live = LiveSet(stack, keys.alive_prefix("detector"))
+    try:
+        assert wait_until(lambda: "xa" in explorer.client.instances("detector"), 10)
+        with ThreadPoolExecutor(max_workers=1) as caller:
+            exploring = caller.submit(explorer.explore, message)
+            assert wait_until(lambda: explorer.client.in_flight["detector", "xa"] > 0, 30)
+            processes.stop("xa", signal.SIGKILL)
+            reply = exploring.result(timeout=120)
+        failures = dict(explorer.client.failures)
+    finally:
+        explorer.close()
+        processes.stop("xa", signal.SIGKILL)
+        assert wait_until(lambda: "xa" not in live.instances("detector"), 10)  # gone for the next tests
+        live.close()
+    assert reply.n_images == 3 and {v.replica for v in reply.views} <= {"xd1", "xd2"}
+    assert set(failures) == {("detector", "xa")}
+    assert max(v.attempts for v in reply.views) > 1
+    assert sum(v.attempts - 1 for v in reply.views) == failures["detector", "xa"]
+
+
+def test_without_a_detector_the_exploration_says_to_start_one(processes):
+    # Its own router: on the shared one the module's detectors are alive.
+    endpoint = f"tcp/127.0.0.1:{free_port()}"
+    env = bus_env(endpoint, TAPA_ROUTER_LISTEN=endpoint, TAPA_EXPLORER_WAIT_DETECTORS_S="1")
+    processes.start("router", [str(VENV_BIN / "tapa-router")], env)
+    processes.start("sim", [str(VENV_BIN / "tapa-sim"), "serve"], env)
+    session = open_session(BusConfig(connect=[endpoint], connect_timeout_s=30), "explorer-tests")
+    try:
+        wait_alive(session, "sim", timeout=60)
+    finally:
+        session.close()
+    args = [str(VENV_BIN / "tapa-explorer"), "explore", "FloorPlan21", "--strategy", "centre"]
+    out = subprocess.run(args, capture_output=True, text=True, env=env, timeout=60)
+    assert out.returncode == 1
+    assert "no detector instance is alive" in out.stderr and "tapa-detector serve" in out.stderr

@@ -17,7 +17,8 @@ SCENES = ["FloorPlan21", "FloorPlan222", "FloorPlan323", "FloorPlan424"]
 @pytest.fixture(scope="module")
 def reachable(stack):
     def get(scene: str, grid: float) -> list[tuple[float, float]]:
-        return request(stack, keys.sim_reachable(scene), ReachableRequest(grid=grid), ReachableReply).positions
+        key = keys.SIM_REACHABLE.key(scene=scene)
+        return request(stack, key, ReachableRequest(grid=grid), ReachableReply).positions
 
     return get
 

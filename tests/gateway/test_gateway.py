@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import signal
+import subprocess
 import threading
 import time
 
@@ -25,6 +26,7 @@ from tapatest import VENV_BIN, free_port, wait_alive, wait_until
 
 LIVING = ["Television", "RemoteControl", "Sofa", "FloorLamp", "CoffeeTable"]
 FAST = {"max_tokens": 96}
+PLAN_KEY = keys.GATEWAY_PLAN.key()
 
 
 @pytest.fixture
@@ -40,7 +42,7 @@ def _plan_request(instruction: str, objects=LIVING, **options) -> GatewayPlanReq
 
 
 def test_msgpack_zenoh_client_gets_a_plan(client):
-    reply = bus.request(client, keys.GATEWAY_PLAN, _plan_request("Turn on the TV"), GatewayPlanReply, timeout=120)
+    reply = bus.request(client, PLAN_KEY, _plan_request("Turn on the TV"), GatewayPlanReply, timeout=120)
     assert reply.plan.steps and reply.objects == LIVING
     assert all(set(s.targets) <= set(LIVING) | {"person"} for s in reply.plan.steps)
 
@@ -49,7 +51,7 @@ def test_json_zenoh_client_gets_json_back(client):
     body = json.dumps({"v": 1, "instruction": "Turn on the TV", "objects": LIVING, "options": FAST}).encode()
     replies = list(
         client.get(
-            keys.GATEWAY_PLAN,
+            PLAN_KEY,
             payload=body,
             encoding=zenoh.Encoding("application/json"),
             timeout=120,
@@ -63,8 +65,8 @@ def test_json_zenoh_client_gets_json_back(client):
 
 
 def test_same_request_same_plan(client):
-    a = bus.request(client, keys.GATEWAY_PLAN, _plan_request("Watch TV", seed=7), GatewayPlanReply, timeout=120)
-    b = bus.request(client, keys.GATEWAY_PLAN, _plan_request("Watch TV", seed=7), GatewayPlanReply, timeout=120)
+    a = bus.request(client, PLAN_KEY, _plan_request("Watch TV", seed=7), GatewayPlanReply, timeout=120)
+    b = bus.request(client, PLAN_KEY, _plan_request("Watch TV", seed=7), GatewayPlanReply, timeout=120)
     assert a.plan.raw == b.plan.raw and a.request_id != b.request_id
 
 
@@ -80,16 +82,30 @@ def test_same_request_same_plan(client):
     ],
 )
 def test_zenoh_bad_requests_get_error_replies(client, payload, code):
-    replies = list(
-        client.get(keys.GATEWAY_PLAN, payload=payload, timeout=60, consolidation=zenoh.ConsolidationMode.NONE)
-    )
+    replies = list(client.get(PLAN_KEY, payload=payload, timeout=60, consolidation=zenoh.ConsolidationMode.NONE))
     assert replies and replies[-1].err is not None
     assert codec.decode_error(replies[-1].err.payload.to_bytes()).code == code
 
 
+def test_tapa_plan_command_gets_a_plan_through_the_gateway(stack):
+    objects = ",".join(LIVING)
+    out = subprocess.run(
+        [str(VENV_BIN / "tapa"), "plan", "Turn on the TV", "--objects", objects, "--json"],
+        env=stack.env,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert out.returncode == 0, out.stderr
+    reply = json.loads(out.stdout)
+    assert reply["objects"] == LIVING and reply["plan"]["steps"]
+
+
 def test_scene_objects_key_is_not_found_before_exploring(client):
     with pytest.raises(TapaError) as info:
-        bus.request(client, keys.scene_objects("FloorPlan1"), SceneObjectsRequest(), SceneObjectsReply, timeout=10)
+        bus.request(
+            client, keys.SCENE_OBJECTS.key(scene="FloorPlan1"), SceneObjectsRequest(), SceneObjectsReply, timeout=10
+        )
     assert info.value.code == ErrorCode.NOT_FOUND
 
 
@@ -160,7 +176,7 @@ def test_twenty_concurrent_clients_each_get_their_own_plan(stack):
             objects = [LIVING[n % len(LIVING)], "Sofa"] if n % 2 else LIVING
             results[n] = bus.request(
                 session,
-                keys.GATEWAY_PLAN,
+                PLAN_KEY,
                 _plan_request(f"client {n}: turn on the lamp", objects, max_tokens=48),
                 GatewayPlanReply,
                 timeout=600,

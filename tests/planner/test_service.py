@@ -10,20 +10,23 @@ from plannertest import LIVING_ROOM, request
 
 from tapa_planner.config import PlannerConfig
 from tapa_planner.planner import Planner
-from tapa_planner.service import build_service
+from tapa_planner.service import serve_planner
 from tapa_shared import bus, keys
+from tapa_shared.bus import Service
 from tapa_shared.config import BusConfig
 from tapa_shared.errors import ErrorCode, TapaError
 from tapa_shared.schemas import PlanReply, PlanStep, PlanStream, Progress
 from tapatest import wait_alive
 
 TIMEOUT = 120.0
+PLAN = keys.PLANNER_PLAN.key()
 
 
 @pytest.fixture(scope="module")
 def service(bus_config: BusConfig, planner: Planner) -> Iterator[None]:
     # queue_size=1: one request decoding, one waiting, the next one is answered busy.
-    svc, _ = build_service(bus_config, PlannerConfig(queue_size=1), "test-planner", planner)
+    svc = Service("planner", bus_config, "test-planner")
+    serve_planner(svc, planner, PlannerConfig(queue_size=1))
     svc.announce()
     yield
     svc.close()
@@ -31,7 +34,7 @@ def service(bus_config: BusConfig, planner: Planner) -> Iterator[None]:
 
 def test_plan_streams_steps_then_the_reply(service, session) -> None:
     assert "test-planner" in wait_alive(session, "planner")
-    items = list(bus.request_stream(session, keys.PLANNER_PLAN, request("Turn on the TV."), PlanStream, TIMEOUT))
+    items = list(bus.request_stream(session, PLAN, request("Turn on the TV."), PlanStream, TIMEOUT))
     *progress, reply = items
     assert isinstance(reply, PlanReply) and reply.steps
     assert all(isinstance(p, Progress) and p.stage == "step" for p in progress)
@@ -43,12 +46,12 @@ def test_plan_streams_steps_then_the_reply(service, session) -> None:
 
 def test_bad_request_gets_an_error_reply_and_the_service_goes_on(service, session) -> None:
     with pytest.raises(TapaError) as err:
-        bus.request(session, keys.PLANNER_PLAN, request("   "), PlanReply, TIMEOUT)
+        bus.request(session, PLAN, request("   "), PlanReply, TIMEOUT)
     assert err.value.code == ErrorCode.INVALID
     with pytest.raises(TapaError) as err:
-        bus.request(session, keys.PLANNER_PLAN, request("Turn on the TV.", []), PlanReply, TIMEOUT)
+        bus.request(session, PLAN, request("Turn on the TV.", []), PlanReply, TIMEOUT)
     assert err.value.code == ErrorCode.INVALID
-    assert bus.request(session, keys.PLANNER_PLAN, request("Turn on the TV.", max_tokens=32), PlanReply, TIMEOUT)
+    assert bus.request(session, PLAN, request("Turn on the TV.", max_tokens=32), PlanReply, TIMEOUT)
 
 
 def test_full_queue_answers_busy(service, session) -> None:
@@ -56,7 +59,7 @@ def test_full_queue_answers_busy(service, session) -> None:
 
     def ask(n: int) -> None:
         try:
-            results[n] = bus.request(session, keys.PLANNER_PLAN, request("Turn on the TV."), PlanReply, TIMEOUT)
+            results[n] = bus.request(session, PLAN, request("Turn on the TV."), PlanReply, TIMEOUT)
         except TapaError as exc:
             results[n] = exc
 

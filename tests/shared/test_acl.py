@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from tapa_shared import bus, keys, schemas
+from tapa_shared import bus, codec, keys, schemas
 from tapa_shared.config import BusConfig, RouterConfig
 from tapa_shared.errors import TapaError
 from tapatest import ROOT, free_port
@@ -28,19 +28,20 @@ def _as(user: str, endpoint: str, password: str | None = None) -> BusConfig:
     return BusConfig(connect=[endpoint], user=user, password=password or USERS[user], connect_timeout_s=3)
 
 
-def _answer(name: str):
-    def handler(req, key):
-        return schemas.ErrorReply(code="ok", message=name)
-
-    return handler
+def _answer(session, key: str, name: str):
+    """A bare queryable on ``key`` that says who it is: what an impostor would declare."""
+    reply = codec.encode(schemas.ErrorReply(code="ok", message=name))
+    return session.declare_queryable(key, lambda query: query.reply(str(query.key_expr), reply))
 
 
 def test_only_the_gateway_answers_tapa_plan_and_services_serve_their_own_keys(acl_router):
     gateway = bus.Service("gateway", _as("gateway", acl_router), "g1")
     impostor = bus.Service("planner", _as("planner", acl_router), "p1")
-    gateway.queryable(keys.GATEWAY_PLAN, schemas.ScenesRequest, _answer("gateway"))
-    impostor.queryable(keys.GATEWAY_PLAN, schemas.ScenesRequest, _answer("impostor"))
-    impostor.queryable(keys.PLANNER_PLAN, schemas.ScenesRequest, _answer("planner"))
+    queryables = [  # kept referenced: a dropped queryable may be undeclared
+        _answer(gateway.session, keys.GATEWAY_PLAN.key(), "gateway"),
+        _answer(impostor.session, keys.GATEWAY_PLAN.key(), "impostor"),
+        _answer(impostor.session, keys.PLANNER_PLAN.key(), "planner"),
+    ]
     gateway.announce()
     impostor.announce()
     client = bus.open_session(_as("client", acl_router), "client")
@@ -48,14 +49,14 @@ def test_only_the_gateway_answers_tapa_plan_and_services_serve_their_own_keys(ac
         answers = [
             r.message
             for r in bus.request_stream(
-                client, keys.GATEWAY_PLAN, schemas.ScenesRequest(), schemas.ErrorReply, timeout=3
+                client, keys.GATEWAY_PLAN.key(), schemas.ScenesRequest(), schemas.ErrorReply, timeout=3
             )
         ]
         assert answers == ["gateway"]
         planner = [
             r.message
             for r in bus.request_stream(
-                client, keys.PLANNER_PLAN, schemas.ScenesRequest(), schemas.ErrorReply, timeout=3
+                client, keys.PLANNER_PLAN.key(), schemas.ScenesRequest(), schemas.ErrorReply, timeout=3
             )
         ]
         assert planner == ["planner"]
@@ -66,6 +67,8 @@ def test_only_the_gateway_answers_tapa_plan_and_services_serve_their_own_keys(ac
         fake.undeclare()
         live.close()
     finally:
+        for q in queryables:
+            q.undeclare()
         client.close()
         gateway.close()
         impostor.close()
@@ -73,12 +76,17 @@ def test_only_the_gateway_answers_tapa_plan_and_services_serve_their_own_keys(ac
 
 def test_a_client_may_not_serve_anything(acl_router):
     rogue = bus.Service("client", _as("client", acl_router), "c1")
-    rogue.queryable(keys.SIM_SCENES, schemas.ScenesRequest, _answer("rogue"))
+    queryable = _answer(rogue.session, keys.SIM_SCENES.key(), "rogue")
     client = bus.open_session(_as("client", acl_router), "client")
     try:
         with pytest.raises(TapaError):
-            list(bus.request_stream(client, keys.SIM_SCENES, schemas.ScenesRequest(), schemas.ErrorReply, timeout=2))
+            list(
+                bus.request_stream(
+                    client, keys.SIM_SCENES.key(), schemas.ScenesRequest(), schemas.ErrorReply, timeout=2
+                )
+            )
     finally:
+        queryable.undeclare()
         client.close()
         rogue.close()
 

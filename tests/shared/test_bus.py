@@ -12,8 +12,11 @@ import zenoh
 
 from tapa_shared import bus, codec, keys, schemas
 from tapa_shared.config import BusConfig, RouterConfig
+from tapa_shared.endpoint import Endpoint
 from tapa_shared.errors import ErrorCode, TapaError
 from tapatest import VENV_BIN, free_port, wait_until
+
+ECHO = Endpoint("echo.plan", "test/echo", schemas.PlanRequest, schemas.PlanReply, "echo", "echoes", streaming=True)
 
 
 def _plan_reply(req: schemas.PlanRequest) -> schemas.PlanReply:
@@ -33,7 +36,7 @@ def echo_service(bus_config):
     """A real Service with a streaming plan queryable that echoes, fails on demand, or blocks."""
     release = threading.Event()
 
-    def handler(req: schemas.PlanRequest, key: str, emit):
+    def handler(req: schemas.PlanRequest, emit):
         if req.instruction == "crash":
             raise RuntimeError("handler bug")
         if req.instruction == "block":
@@ -42,10 +45,8 @@ def echo_service(bus_config):
             emit(schemas.Progress(stage="step", done=i + 1, total=3))
         return _plan_reply(req)
 
-    service = bus.Service("echo", bus_config, "e1")
-    service.queryable(
-        "test/echo", schemas.PlanRequest, handler, streaming=True, workers=1, queue_size=1, max_bytes=2000
-    )
+    service = bus.Service("echo", bus_config, "e1", max_request_bytes=2000)
+    service.serve(ECHO, handler, workers=1, queue_size=1)
     service.announce()
     service.release = release
     yield service
@@ -153,6 +154,29 @@ def test_nobody_answering_is_unavailable(session):
     with pytest.raises(TapaError) as info:
         bus.request(session, "test/nobody", schemas.ScenesRequest(), schemas.ScenesReply, timeout=2)
     assert info.value.code in (ErrorCode.UNAVAILABLE, ErrorCode.TIMEOUT)
+
+
+def test_a_service_serves_only_its_own_endpoints(bus_config):
+    service = bus.Service("echo", bus_config, "e2")
+    try:
+        with pytest.raises(ValueError, match="belongs to sim"):
+            service.serve(keys.SIM_SCENES, lambda req: req)
+    finally:
+        service.close()
+
+
+def test_a_key_expression_query_is_invalid_not_a_crash(bus_config, session):
+    scenes = []
+    service = bus.Service("sim", bus_config, "s1")
+    service.serve(keys.SIM_REACHABLE, lambda req, scene: scenes.append(scene) or req)
+    try:
+        for key in ("tapa/sim/*/reachable", "tapa/**"):
+            replies = list(session.get(key, payload=codec.encode(schemas.ReachableRequest()), timeout=5))
+            assert len(replies) == 1 and replies[0].err is not None, key
+            assert codec.decode_error(replies[0].err.payload.to_bytes()).code == ErrorCode.INVALID
+        assert scenes == [], "the handler must never see a key that is not concrete"
+    finally:
+        service.close()
 
 
 def test_liveliness_token_follows_the_service(session, bus_config):

@@ -14,7 +14,10 @@ import numpy as np
 import pytest
 
 from tapa_shared.errors import TapaError
-from tapa_sim.metadata import ROOM_GROUPS, source_path
+from tapa_shared.ithor import ROOMS
+from tapa_shared.schemas import Pose
+from tapa_sim.frames import View
+from tapa_sim.metadata import source_path
 
 server = pytest.importorskip("ai2thor.server")
 
@@ -24,13 +27,14 @@ from tapa_sim.ai2thor_backend import Ai2thorBackend  # noqa: E402
 @pytest.fixture(scope="module")
 def raw_scenes() -> dict[str, list[dict]]:
     raw = json.loads(source_path().read_text())
-    return {f"FloorPlan{base + i + 1}": objs for key, _, base in ROOM_GROUPS for i, objs in enumerate(raw[key])}
+    return {f"FloorPlan{g.base + i + 1}": objs for g in ROOMS for i, objs in enumerate(raw[g.metadata_key])}
 
 
 class FakeUnityController:
     """Fake of ai2thor's Controller: real metadata, events of ai2thor.server.Event, striped pixels."""
 
     VISIBLE = 3
+    EYE = 0.675  # camera above the agent's position, as AI2-THOR's default agent
 
     def __init__(self, raw_scenes, **init):
         self.raw_scenes = raw_scenes
@@ -82,6 +86,7 @@ class FakeUnityController:
             "errorMessage": error,
             "actionReturn": result,
             "agent": copy.deepcopy(self.agent),
+            "cameraPosition": {**self.agent["position"], "y": self.agent["position"]["y"] + self.EYE},
             "objects": self.objects,
             "screenWidth": w,
             "screenHeight": h,
@@ -131,7 +136,7 @@ def test_ai2thor_backend_with_fake_unity_reachable_frame_truth(backend, raw_scen
     assert fake.init["renderInstanceSegmentation"] and fake.init["renderDepthImage"]
 
     x, z = positions[0]
-    frame = backend.frame("FloorPlan21", x, z, 90.0, 30.0, 64, 48, 90.0)
+    frame = backend.frame("FloorPlan21", Pose(x=x, z=z, rotation=90.0, horizon=30.0), View(64, 48, 90.0))
     assert frame.rgb.shape == (48, 64, 3) and frame.depth.shape == (48, 64)
     assert np.allclose(frame.depth, 1.25)
     objects = raw_scenes["FloorPlan21"]
@@ -142,6 +147,11 @@ def test_ai2thor_backend_with_fake_unity_reachable_frame_truth(backend, raw_scen
         assert objects[index]["objectId"] == oid and (frame.ids == index).any()
     assert (frame.ids == -1).any()  # the wall is not an object
     assert fake.init["width"] == 64 and fake.agent["rotation"]["y"] == 90.0
+    # The camera is AI2-THOR's: its height above the top of the scene's Floor box.
+    box = next(o for o in objects if o["objectType"] == "Floor")["axisAlignedBoundingBox"]
+    floor_top = box["center"]["y"] + box["size"]["y"] / 2
+    assert frame.camera.fov == 90.0
+    assert frame.camera.height == pytest.approx(fake.agent["position"]["y"] + fake.EYE - floor_top)
 
     truth = backend.truth("FloorPlan21")
     assert [o.object_id for o in truth] == [o["objectId"] for o in objects]
@@ -150,13 +160,13 @@ def test_ai2thor_backend_with_fake_unity_reachable_frame_truth(backend, raw_scen
 
 def test_ai2thor_backend_with_fake_unity_errors(backend):
     with pytest.raises(TapaError) as info:
-        backend.frame("FloorPlan21", 55.0, 55.0, 0.0, 0.0, 64, 48, 90.0)
+        backend.frame("FloorPlan21", Pose(x=55.0, z=55.0), View(64, 48, 90.0))
     assert info.value.code == "unreachable" and "collides" in info.value.message
     with pytest.raises(TapaError) as info:
         backend.reachable("FloorPlan9999", 0.25)
     assert info.value.code == "unknown_scene"
     with pytest.raises(TapaError) as info:
-        backend.frame("FloorPlan21", 0.0, 0.0, 0.0, 0.0, 4096, 4096, 90.0)
+        backend.frame("FloorPlan21", Pose(x=0.0, z=0.0), View(4096, 4096, 90.0))
     assert info.value.code == "invalid"
 
 
@@ -180,4 +190,4 @@ def test_ai2thor_backend_without_unity_answers_unavailable():
     with pytest.raises(TapaError) as info:
         b.reachable("FloorPlan1", 0.25)
     assert info.value.code == "unavailable" and "Vulkan" in info.value.message
-    assert len(b.scenes()) == 120  # the scene list still comes from the metadata
+    assert len(b.catalog.scenes) == 120  # the scene list still comes from the metadata

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from tapa_sim import Controller
-from tapa_sim.config import SimSettings
+from tapa_sim.config import SimConfig
 from tapa_sim.metadata import catalog
 
 W, H = 160, 120
@@ -188,6 +188,6 @@ def test_objects_inside_a_closed_fridge_or_behind_the_camera_are_not_visible():
 
 
 def test_min_visible_pixels_is_configurable():
-    with Controller(scene="FloorPlan21", width=W, height=H, settings=SimSettings(min_visible_pixels=W * H + 1)) as c:
+    with Controller(scene="FloorPlan21", width=W, height=H, settings=SimConfig(min_visible_pixels=W * H + 1)) as c:
         _, event = _face(c, "Fridge", 0.8, 1.2)
         assert not any(o["visible"] for o in event.metadata["objects"])

@@ -7,9 +7,10 @@ import json
 
 import pytest
 
+from tapa_shared.ithor import ROOMS
 from tapa_sim import metadata
 from tapa_sim.geometry import Navigation
-from tapa_sim.metadata import ROOM_GROUPS, catalog, load_scenes
+from tapa_sim.metadata import catalog, load_scenes
 
 
 @pytest.fixture(scope="module")
@@ -20,26 +21,26 @@ def raw() -> dict:
 def test_all_120_scenes_load_with_their_room_types():
     scenes = catalog().scenes
     assert len(scenes) == 120
-    expected = {f"FloorPlan{base + i}": room for _, room, base in ROOM_GROUPS for i in range(1, 31)}
+    expected = {f"FloorPlan{g.base + i}": g.room for g in ROOMS for i in range(1, 31)}
     assert {name: s.room for name, s in scenes.items()} == expected
 
 
 def test_object_counts_per_room_type_match_the_metadata(raw):
     cat = catalog()
-    for key, room, base in ROOM_GROUPS:
-        for i, objects in enumerate(raw[key]):
-            scene = cat.get(f"FloorPlan{base + i + 1}")
-            assert scene.room == room
+    for g in ROOMS:
+        for i, objects in enumerate(raw[g.metadata_key]):
+            scene = cat.get(f"FloorPlan{g.base + i + 1}")
+            assert scene.room == g.room
             assert [o.object_id for o in scene.objects] == [o["objectId"] for o in objects]
-        total = sum(len(objs) for objs in raw[key])
-        assert sum(len(s.objects) for s in cat.scenes.values() if s.room == room) == total
+        total = sum(len(objs) for objs in raw[g.metadata_key])
+        assert sum(len(s.objects) for s in cat.scenes.values() if s.room == g.room) == total
 
 
 def test_vocabulary_is_the_sorted_types_per_room_type_without_floor(raw):
     vocab = catalog().vocabulary()
-    for key, room, _ in ROOM_GROUPS:
-        types = {o["objectType"] for objs in raw[key] for o in objs} - {"Floor"}
-        assert vocab[room] == sorted(types)
+    for g in ROOMS:
+        types = {o["objectType"] for objs in raw[g.metadata_key] for o in objs} - {"Floor"}
+        assert vocab[g.room] == sorted(types)
     # DESIGN.md: kitchens 63, living rooms 50, bedrooms 59, bathrooms 40 distinct types (with Floor).
     assert [len(vocab[r]) for r in ("Kitchen", "LivingRoom", "Bedroom", "Bathroom")] == [62, 49, 58, 39]
 

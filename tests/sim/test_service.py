@@ -14,6 +14,7 @@ from tapa_shared.bus import request
 from tapa_shared.errors import TapaError
 from tapa_shared.images import from_image
 from tapa_shared.schemas import (
+    Camera,
     FrameReply,
     FrameRequest,
     MapReply,
@@ -31,14 +32,20 @@ from tapa_shared.schemas import (
 from tapatest import VENV_BIN, bus_env, wait_alive
 
 SCENE = "FloorPlan21"
+FRAME = keys.SIM_FRAME.key(scene=SCENE)
+TRUTH = keys.SIM_TRUTH.key(scene=SCENE)
+REACHABLE = keys.SIM_REACHABLE.key(scene=SCENE)
+
+
+def _serve(processes, session, router_endpoint, **env: str):
+    processes.start("sim", [str(VENV_BIN / "tapa-sim"), "serve", "--id", "test"], bus_env(router_endpoint, **env))
+    wait_alive(session, "sim", timeout=60)
+    return processes
 
 
 @pytest.fixture
-def sim(processes, session, router_endpoint, tmp_path):
-    env = bus_env(router_endpoint, TAPA_SIM_LRU_SIZE="2", TAPA_SIM_MAX_PIXELS=str(1024 * 768))
-    processes.start("sim", [str(VENV_BIN / "tapa-sim"), "serve", "--id", "test"], env)
-    wait_alive(session, "sim", timeout=60)
-    return processes
+def sim(processes, session, router_endpoint):
+    return _serve(processes, session, router_endpoint, TAPA_SIM_LRU_SIZE="2", TAPA_SIM_MAX_PIXELS=str(1024 * 768))
 
 
 def _code(call) -> str:
@@ -48,25 +55,25 @@ def _code(call) -> str:
 
 
 def _start(session, scene: str = SCENE) -> Pose:
-    return request(session, keys.sim_reachable(scene), ReachableRequest(grid=0.25), ReachableReply).start
+    return request(session, keys.SIM_REACHABLE.key(scene=scene), ReachableRequest(grid=0.25), ReachableReply).start
 
 
 def test_scenes_vocabulary_reachable_truth(sim, session):
-    scenes = request(session, keys.SIM_SCENES, ScenesRequest(), ScenesReply)
+    scenes = request(session, keys.SIM_SCENES.key(), ScenesRequest(), ScenesReply)
     assert len(scenes.scenes) == 120
     assert {s.room for s in scenes.scenes} == {"Kitchen", "LivingRoom", "Bedroom", "Bathroom"}
 
-    vocab = request(session, keys.SIM_VOCABULARY, VocabularyRequest(), VocabularyReply)
+    vocab = request(session, keys.SIM_VOCABULARY.key(), VocabularyRequest(), VocabularyReply)
     assert set(vocab.rooms) == {"Kitchen", "LivingRoom", "Bedroom", "Bathroom"}
     assert "Fridge" in vocab.rooms["Kitchen"] and "Toilet" in vocab.rooms["Bathroom"]
     assert all(v == sorted(v) and "Floor" not in v for v in vocab.rooms.values())
 
     for grid in (0.25, 0.75):
-        reach = request(session, keys.sim_reachable(SCENE), ReachableRequest(grid=grid), ReachableReply)
+        reach = request(session, REACHABLE, ReachableRequest(grid=grid), ReachableReply)
         assert reach.scene == SCENE and reach.room == "Kitchen" and reach.grid == grid
         assert (reach.start.x, reach.start.z) in [tuple(p) for p in reach.positions]
 
-    truth = request(session, keys.sim_truth(SCENE), TruthRequest(), TruthReply)
+    truth = request(session, TRUTH, TruthRequest(), TruthReply)
     assert truth.room == "Kitchen" and len(truth.objects) > 20
     assert any(o.object_type == "Fridge" for o in truth.objects)
 
@@ -75,28 +82,41 @@ def test_frame_with_mask_and_depth(sim, session):
     start = _start(session)
     pose = Pose(x=start.x, z=start.z, rotation=90, horizon=30)
     req = FrameRequest(pose=pose, width=160, height=120, include=["rgb", "depth", "mask"], encoding="raw")
-    reply = request(session, keys.sim_frame(SCENE), req, FrameReply)
+    reply = request(session, FRAME, req, FrameReply)
     rgb, depth, mask = from_image(reply.rgb), from_image(reply.depth), from_image(reply.mask)
     assert rgb.shape == (120, 160, 3) and depth.shape == (120, 160, 1) and mask.dtype == np.int32
-    truth_ids = {o.object_id for o in request(session, keys.sim_truth(SCENE), TruthRequest(), TruthReply).objects}
+    truth_ids = {o.object_id for o in request(session, TRUTH, TruthRequest(), TruthReply).objects}
     present = set(np.unique(mask)) - {-1}
     assert present and present == set(reply.instances)
     assert set(reply.instances.values()) <= truth_ids
     assert reply.visible and set(reply.visible) <= set(reply.instances.values())
     # The same pose again: byte-identical over the bus too.
-    again = request(session, keys.sim_frame(SCENE), req, FrameReply)
+    again = request(session, FRAME, req, FrameReply)
     assert again.rgb.data == reply.rgb.data and again.mask.data == reply.mask.data
 
-    png = request(session, keys.sim_frame(SCENE), msgspec.structs.replace(req, encoding="png"), FrameReply)
+    png = request(session, FRAME, msgspec.structs.replace(req, encoding="png"), FrameReply)
     assert np.array_equal(from_image(png.rgb), rgb)
-    jpeg = request(session, keys.sim_frame(SCENE), msgspec.structs.replace(req, encoding="jpeg"), FrameReply)
+    jpeg = request(session, FRAME, msgspec.structs.replace(req, encoding="jpeg"), FrameReply)
     assert jpeg.rgb.data[:2] == b"\xff\xd8"
+
+
+def test_frame_carries_the_camera_it_was_rendered_with(processes, session, router_endpoint):
+    _serve(processes, session, router_endpoint, TAPA_SIM_CAMERA_HEIGHT="1.2")
+    start = _start(session)
+    down = Pose(x=start.x, z=start.z, horizon=90.0)  # the start is free floor: straight down sees only the floor
+    req = FrameRequest(pose=down, width=64, height=48, fov=60.0, include=["depth", "mask"])
+    reply = request(session, FRAME, req, FrameReply)
+    assert reply.camera == Camera(height=1.2, fov=60.0)
+    centre = from_image(reply.depth)[24, 32, 0]
+    assert centre == pytest.approx(1.2, abs=1e-3)  # depth along the view axis: the eye's height above the floor
+    floor = reply.instances[int(from_image(reply.mask)[24, 32, 0])]
+    assert floor.startswith("Floor|")
 
 
 def test_map_png(sim, session):
     start = _start(session)
     req = MapRequest(grid=0.75, poses=[Pose(x=start.x, z=start.z, rotation=45)], size=400)
-    reply = request(session, keys.sim_map(SCENE), req, MapReply)
+    reply = request(session, keys.SIM_MAP.key(scene=SCENE), req, MapReply)
     assert reply.image.encoding == "png" and reply.image.data[:8] == b"\x89PNG\r\n\x1a\n"
     assert from_image(reply.image).shape[2] == reply.image.channels
 
@@ -104,22 +124,24 @@ def test_map_png(sim, session):
 def test_bad_input_gets_error_codes_and_service_keeps_serving(sim, session):
     start = _start(session)
     ok = FrameRequest(pose=Pose(x=start.x, z=start.z), width=64, height=48)
-    frame = keys.sim_frame(SCENE)
 
-    assert _code(lambda: request(session, keys.sim_frame("FloorPlan999"), ok, FrameReply)) == "unknown_scene"
-    assert _code(lambda: request(session, keys.sim_truth("Nowhere"), TruthRequest(), TruthReply)) == "unknown_scene"
+    assert _code(lambda: request(session, keys.SIM_FRAME.key(scene="FloorPlan999"), ok, FrameReply)) == "unknown_scene"
     assert (
-        _code(lambda: request(session, keys.sim_reachable("FloorPlan0"), ReachableRequest(), ReachableReply))
+        _code(lambda: request(session, keys.SIM_TRUTH.key(scene="Nowhere"), TruthRequest(), TruthReply))
+        == "unknown_scene"
+    )
+    assert (
+        _code(lambda: request(session, keys.SIM_REACHABLE.key(scene="FloorPlan0"), ReachableRequest(), ReachableReply))
         == "unknown_scene"
     )
     off_floor = msgspec.structs.replace(ok, pose=Pose(x=start.x + 100.0, z=start.z))
-    assert _code(lambda: request(session, frame, off_floor, FrameReply)) == "unreachable"
+    assert _code(lambda: request(session, FRAME, off_floor, FrameReply)) == "unreachable"
     huge = msgspec.structs.replace(ok, width=4096, height=4096)
-    assert _code(lambda: request(session, frame, huge, FrameReply)) == "invalid"
+    assert _code(lambda: request(session, FRAME, huge, FrameReply)) == "invalid"
     too_fine = ReachableRequest(grid=0.001)
-    assert _code(lambda: request(session, keys.sim_reachable(SCENE), too_fine, ReachableReply)) == "invalid"
+    assert _code(lambda: request(session, REACHABLE, too_fine, ReachableReply)) == "invalid"
     steep = msgspec.structs.replace(ok, pose=Pose(x=start.x, z=start.z, horizon=89.0))
-    assert request(session, frame, steep, FrameReply).rgb is not None
+    assert request(session, FRAME, steep, FrameReply).rgb is not None
 
     # Raw payloads that the schema refuses: sizes 0 / negative, wrong types, unknown fields, garbage.
     raw_cases = {
@@ -133,20 +155,37 @@ def test_bad_input_gets_error_codes_and_service_keeps_serving(sim, session):
         b"not json at all": "malformed",
     }
     for payload, code in raw_cases.items():
-        replies = list(session.get(frame, payload=payload, encoding=zenoh.Encoding("application/json"), timeout=10))
+        replies = list(session.get(FRAME, payload=payload, encoding=zenoh.Encoding("application/json"), timeout=10))
         assert len(replies) == 1 and replies[0].err is not None, payload
         assert str(codec.decode_error(replies[0].err.payload.to_bytes(), "json").code) == code, payload
 
     # Unknown action names travel as a different message type: the frame key refuses it.
     with pytest.raises(TapaError) as info:
-        request(session, frame, TruthRequest(), FrameReply)
+        request(session, FRAME, TruthRequest(), FrameReply)
     assert str(info.value.code) == "invalid"
 
     # Other scenes and the same scene still work; LRU of 2 survives several scenes.
     for scene in ("FloorPlan1", "FloorPlan201", "FloorPlan301", SCENE):
         s = _start(session, scene)
         req = FrameRequest(pose=Pose(x=s.x, z=s.z), width=64, height=48)
-        assert request(session, keys.sim_frame(scene), req, FrameReply).rgb.width == 64
+        assert request(session, keys.SIM_FRAME.key(scene=scene), req, FrameReply).rgb.width == 64
+
+
+def test_key_expressions_that_are_not_a_concrete_key_get_invalid(sim, session):
+    sim_templates = {e.template for e in keys.ENDPOINTS if e.owner == "sim"}
+    payload = codec.encode(FrameRequest(pose=Pose(x=0.0, z=0.0)))
+    for expr, answering in (
+        ("tapa/sim/*/frame", {keys.SIM_FRAME.template}),
+        (f"tapa/sim/{SCENE}/**", {t for t in sim_templates if "{scene}" in t}),
+        ("tapa/**", sim_templates),
+    ):
+        replies = list(session.get(expr, payload=payload, encoding=zenoh.Encoding(codec.MSGPACK_ENCODING), timeout=10))
+        errors = [codec.decode_error(r.err.payload.to_bytes()) for r in replies if r.err is not None]
+        assert len(errors) == len(replies) == len(answering), expr
+        assert all(str(e.code) == "invalid" for e in errors), expr
+        assert {e.details["template"] for e in errors} == answering, expr
+    start = _start(session)  # and it goes on serving
+    assert request(session, FRAME, FrameRequest(pose=Pose(x=start.x, z=start.z)), FrameReply).rgb is not None
 
 
 def test_serve_exits_promptly_on_sigterm(sim, session):

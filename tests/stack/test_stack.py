@@ -28,7 +28,9 @@ def test_plan_for_a_scene_names_only_listed_objects(client):
     request = GatewayPlanRequest(
         instruction="I want to watch TV", scene="FloorPlan201", options=PlanOptions(seed=3, max_tokens=256)
     )
-    reply = bus.request(client, keys.GATEWAY_PLAN, request, GatewayPlanReply, timeout=600, on_progress=progress.append)
+    reply = bus.request(
+        client, keys.GATEWAY_PLAN.key(), request, GatewayPlanReply, timeout=600, on_progress=progress.append
+    )
     assert reply.objects, "exploration found no objects"
     assert reply.explore is not None and reply.explore.n_images > 0
     assert 1 <= len(reply.plan.steps) <= 15
@@ -36,7 +38,7 @@ def test_plan_for_a_scene_names_only_listed_objects(client):
     for step in reply.plan.steps:
         assert step.targets and set(step.targets) <= allowed, step
     assert {"exploring", "planning"} <= {p.stage for p in progress}
-    stored = bus.request(client, keys.scene_objects("FloorPlan201"), SceneObjectsRequest(), SceneObjectsReply)
+    stored = bus.request(client, keys.SCENE_OBJECTS.key(scene="FloorPlan201"), SceneObjectsRequest(), SceneObjectsReply)
     assert stored.objects == reply.objects and stored.strategy == "blockwise"
 
 
@@ -45,7 +47,9 @@ def test_second_plan_reuses_the_stored_object_list(client):
     request = GatewayPlanRequest(
         instruction="Turn off the TV", scene="FloorPlan201", options=PlanOptions(max_tokens=128)
     )
-    reply = bus.request(client, keys.GATEWAY_PLAN, request, GatewayPlanReply, timeout=300, on_progress=progress.append)
+    reply = bus.request(
+        client, keys.GATEWAY_PLAN.key(), request, GatewayPlanReply, timeout=300, on_progress=progress.append
+    )
     assert reply.explore is None and "exploring" not in {p.stage for p in progress}
     assert "objects" in {p.stage for p in progress}
 
@@ -70,7 +74,7 @@ def test_a_killed_service_rejoins_without_restarting_the_others(stack, client):
     live.close()
     assert {name: stack.procs.procs[name].pid for name in others} == others
     assert all(stack.procs.procs[name].poll() is None for name in others)
-    scenes = bus.request(client, keys.SIM_SCENES, ScenesRequest(), ScenesReply, timeout=30)
+    scenes = bus.request(client, keys.SIM_SCENES.key(), ScenesRequest(), ScenesReply, timeout=30)
     assert len(scenes.scenes) == 120
 
 

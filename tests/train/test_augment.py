@@ -2,6 +2,7 @@
 
 import pytest
 
+from tapa_shared.ithor import split_of
 from tapa_train import augment, scenes
 
 
@@ -14,10 +15,10 @@ def test_training_split_is_the_papers_80_floor_plans():
     train = scenes.scenes("train")
     numbers = sorted(int(s.scene.removeprefix("FloorPlan")) for s in train)
     assert numbers == [*range(1, 21), *range(201, 221), *range(301, 321), *range(401, 421)]
-    assert {scenes.split_of(s.scene) for s in train} == {"train"}
-    assert scenes.split_of("FloorPlan21") == "val" and scenes.split_of("FloorPlan430") == "test"
+    assert {split_of(s.scene) for s in train} == {"train"}
+    assert split_of("FloorPlan21") == "val" and split_of("FloorPlan430") == "test"
     with pytest.raises(ValueError):
-        scenes.split_of("FloorPlan31")
+        split_of("FloorPlan31")
 
 
 def test_seeded(lists):
@@ -48,7 +49,7 @@ def test_respects_room_types(lists):
 
 
 def test_never_uses_validation_or_test_floor_plans(lists):
-    assert {scenes.split_of(x.scene) for x in lists} == {"train"}
+    assert {split_of(x.scene) for x in lists} == {"train"}
     train_types = {(s.room, t) for s in scenes.scenes("train") for t in s.objects}
     for lst in lists:  # nothing can come from a held-out plan: every type was seen in training plans
         assert all((lst.room, t) in train_types for t in lst.objects), lst.key

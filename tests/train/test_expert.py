@@ -5,6 +5,7 @@ import string
 
 import pytest
 
+from tapa_shared.ithor import ROOM_TYPES
 from tapa_shared.plans import parse_plan
 from tapa_train import augment, expert, filters, judging, scenes
 from tapa_train.families import CLOSABLE_FOR, FAMILIES, OPENABLE, PRESS_SWITCHES, ROTARY, SLICEABLE, SMALL, SURFACES
@@ -33,7 +34,7 @@ def test_plans_name_only_listed_objects(samples):
 
 
 def test_covers_every_room_and_many_families(samples):
-    assert {s.room for s in samples} == set(scenes.ROOM_TYPES)
+    assert {s.room for s in samples} == set(ROOM_TYPES)
     families = {f for s in samples for f in s.family.split("+")}
     assert len(families) >= 25
     assert any("+" in s.family for s in samples)  # compound instructions

@@ -15,7 +15,9 @@ import dataclasses
 import random
 from collections.abc import Iterator
 
-from .scenes import ROOM_TYPES, Scene, placement_allowed, scenes
+from tapa_shared.ithor import ROOM_TYPES
+
+from .scenes import Scene, placement_allowed, scenes
 
 
 @dataclasses.dataclass(frozen=True)

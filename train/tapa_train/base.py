@@ -7,9 +7,11 @@ the user knows what to change.
 
 from __future__ import annotations
 
+import contextlib
 import importlib.util
 import json
 import os
+from collections.abc import Iterator
 from pathlib import Path
 
 SHIPPED_FILE = "SmolLM2-135M-Instruct.Q4_1.gguf"
@@ -54,25 +56,40 @@ def architecture(path: Path) -> str:
         return f"unreadable ({type(exc).__name__}: {exc})"
 
 
-def load(base: str | os.PathLike | None, dtype=None):
-    """(model, tokenizer, path) for a base model; float32 weights unless ``dtype`` says otherwise."""
-    import torch
-    from transformers import AutoModelForCausalLM, AutoTokenizer
-
-    path = resolve(base)
+@contextlib.contextmanager
+def _loading(path: Path) -> Iterator[tuple[Path, dict]]:
+    """(folder, from_pretrained arguments) for ``path``; a failure names the file's architecture."""
     kwargs = {"gguf_file": path.name} if path.is_file() else {}
-    folder = path.parent if path.is_file() else path
     try:
-        tokenizer = AutoTokenizer.from_pretrained(folder, **kwargs)
-        model = AutoModelForCausalLM.from_pretrained(folder, dtype=dtype or torch.float32, **kwargs)
+        yield (path.parent if path.is_file() else path), kwargs
     except Exception as exc:
         raise BaseModelError(
             f"transformers cannot load {path} (architecture {architecture(path)!r}): {type(exc).__name__}: {exc}"
         ) from None
+
+
+def load_tokenizer(base: str | os.PathLike | None):
+    """The tokenizer of a base model, as ``load`` returns it (pad token set), without the weights."""
+    from transformers import AutoTokenizer
+
+    with _loading(resolve(base)) as (folder, kwargs):
+        tokenizer = AutoTokenizer.from_pretrained(folder, **kwargs)
+    if tokenizer.pad_token_id is None:
+        tokenizer.pad_token = tokenizer.eos_token
+    return tokenizer
+
+
+def load(base: str | os.PathLike | None, dtype=None):
+    """(model, tokenizer, path) for a base model; float32 weights unless ``dtype`` says otherwise."""
+    import torch
+    from transformers import AutoModelForCausalLM
+
+    path = resolve(base)
+    tokenizer = load_tokenizer(path)
+    with _loading(path) as (folder, kwargs):
+        model = AutoModelForCausalLM.from_pretrained(folder, dtype=dtype or torch.float32, **kwargs)
     # A GGUF load leaves a quantizer config behind that makes save_pretrained refuse (DESIGN.md §3).
     model.hf_quantizer = None
     if hasattr(model.config, "quantization_config"):
         del model.config.quantization_config
-    if tokenizer.pad_token_id is None:
-        tokenizer.pad_token = tokenizer.eos_token
     return model, tokenizer, path

@@ -14,6 +14,7 @@ from pathlib import Path
 
 import click
 
+from tapa_shared import ithor
 from tapa_shared.config import ConfigError
 
 from . import augment, scenes
@@ -46,7 +47,7 @@ def data() -> None:
 
 
 @data.command("scenes", help="List the floor plans of a split with their object types.")
-@click.option("--split", type=click.Choice(sorted(scenes.SPLITS)), default="train", show_default=True)
+@click.option("--split", type=click.Choice(sorted(ithor.SPLITS)), default="train", show_default=True)
 @click.option("--json", "as_json", is_flag=True, help="Print JSON.")
 def data_scenes(split: str, as_json: bool) -> None:
     rows = [dataclasses.asdict(s) for s in scenes.scenes(split)]  # type: ignore[arg-type]

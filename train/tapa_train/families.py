@@ -17,9 +17,8 @@ import dataclasses
 import random
 from collections.abc import Callable
 
+from tapa_shared.ithor import ROOM_TYPES
 from tapa_shared.plans import PERSON, natural_name
-
-ALL_ROOMS = ("Kitchen", "LivingRoom", "Bedroom", "Bathroom")
 
 # Object classes by AI2-THOR's flags in the training plans (tests check them against the metadata).
 SMALL = (
@@ -168,7 +167,7 @@ def family(name: str, rooms: tuple[str, ...], roles: dict, phrasings: tuple[str,
 
 @family(
     "put_on",
-    ALL_ROOMS,
+    ROOM_TYPES,
     {"item": SMALL, "dest": SURFACES + BASINS},
     (
         "Put the {item} on the {dest}.",
@@ -189,7 +188,7 @@ def _put_on(p: PlanBuilder) -> None:
 
 @family(
     "put_away",
-    ALL_ROOMS,
+    ROOM_TYPES,
     {"item": SMALL, "dest": tuple(CLOSABLE_FOR)},
     (
         "Put the {item} in the {dest}.",
@@ -211,7 +210,7 @@ def _put_away(p: PlanBuilder) -> None:
 
 @family(
     "put_two",
-    ALL_ROOMS,
+    ROOM_TYPES,
     {"item": SMALL, "item2": SMALL, "dest": SURFACES + tuple(CLOSABLE_FOR)},
     (
         "Put the {item} and the {item2} on the {dest}.",
@@ -241,7 +240,7 @@ def _put_two(p: PlanBuilder) -> None:
 
 @family(
     "bring",
-    ALL_ROOMS,
+    ROOM_TYPES,
     {"item": SMALL},
     (
         "Bring me the {item}.",
@@ -263,7 +262,7 @@ def _bring(p: PlanBuilder) -> None:
 
 @family(
     "switch_on",
-    ALL_ROOMS,
+    ROOM_TYPES,
     {"dev": PRESS_SWITCHES + ROTARY},
     (
         "Turn on the {dev}.",
@@ -284,7 +283,7 @@ def _switch_on(p: PlanBuilder) -> None:
 
 @family(
     "switch_off",
-    ALL_ROOMS,
+    ROOM_TYPES,
     {"dev": PRESS_SWITCHES + ROTARY},
     (
         "Turn off the {dev}.",
@@ -305,7 +304,7 @@ def _switch_off(p: PlanBuilder) -> None:
 
 @family(
     "open",
-    ALL_ROOMS,
+    ROOM_TYPES,
     {"thing": OPENABLE},
     ("Open the {thing}.", "Could you open the {thing}?", "Please open the {thing}.", "Can you open the {thing}?"),
     composable=True,
@@ -318,7 +317,7 @@ def _open(p: PlanBuilder) -> None:
 
 @family(
     "close",
-    ALL_ROOMS,
+    ROOM_TYPES,
     {"thing": OPENABLE},
     ("Close the {thing}.", "Could you close the {thing}?", "Please shut the {thing}.", "Shut the {thing}, please."),
     composable=True,
@@ -785,7 +784,7 @@ def _wash_hands(p: PlanBuilder) -> None:
 
 @family(
     "throw_away",
-    ALL_ROOMS,
+    ROOM_TYPES,
     {"trash": ("AluminumFoil", "PaperTowelRoll", "Newspaper", "TissueBox", "ToiletPaper", "Apple", "Bottle"),
      "bin": ("GarbageCan",)},
     (

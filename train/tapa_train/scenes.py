@@ -2,9 +2,8 @@
 
 This is the one place the dataset tools touch procthor's files (offline dataset building; the
 simulator serves the same data over the bus). ``ai2thor-object-metadata.json`` holds the full
-``metadata['objects']`` of 30 floor plans per room type; list index ``i`` is
-``FloorPlan(base + i + 1)``. Plans x1–x20 train, x21–x25 validate, x26–x30 test (the paper's
-split); ``scenes("train")`` can never return a validation or test plan.
+``metadata['objects']`` of 30 floor plans per room type, laid out and split as
+``tapa_shared.ithor`` says; ``scenes("train")`` can never return a validation or test plan.
 """
 
 from __future__ import annotations
@@ -13,19 +12,8 @@ import dataclasses
 import functools
 import json
 from importlib import resources
-from typing import Literal
 
-Split = Literal["train", "val", "test"]
-
-# metadata key, room type (schemas.RoomType), floor-plan base number, placement-annotation key
-ROOMS: tuple[tuple[str, str, int, str], ...] = (
-    ("kitchens", "Kitchen", 0, "inKitchens"),
-    ("living_rooms", "LivingRoom", 200, "inLivingRooms"),
-    ("bedrooms", "Bedroom", 300, "inBedrooms"),
-    ("bathrooms", "Bathroom", 400, "inBathrooms"),
-)
-ROOM_TYPES = tuple(r[1] for r in ROOMS)
-SPLITS: dict[str, range] = {"train": range(1, 21), "val": range(21, 26), "test": range(26, 31)}
+from tapa_shared.ithor import ROOMS, SPLITS, Split, scene_name
 
 
 @dataclasses.dataclass(frozen=True)
@@ -51,26 +39,17 @@ def _placement() -> dict:
         return json.load(f)
 
 
-def split_of(scene: str) -> Split:
-    """``"FloorPlan224"`` -> ``"val"``; raises ValueError for anything that is not an iTHOR plan."""
-    number = int(scene.removeprefix("FloorPlan")) if scene.removeprefix("FloorPlan").isdigit() else -1
-    local = number % 100
-    if not scene.startswith("FloorPlan") or number // 100 not in (0, 2, 3, 4) or not 1 <= local <= 30:
-        raise ValueError(f"{scene!r} is not an iTHOR floor plan (FloorPlan1-30, 201-230, 301-330, 401-430)")
-    return next(s for s, r in SPLITS.items() if local in r)  # type: ignore[return-value]
-
-
 def scenes(split: Split = "train") -> list[Scene]:
     """Every floor plan of ``split``, kitchens first, each as its distinct object types."""
     if split not in SPLITS:
         raise ValueError(f"unknown split {split!r}; expected one of {sorted(SPLITS)}")
     meta = _metadata()
     out = []
-    for key, room, base, _ in ROOMS:
+    for group in ROOMS:
         for local in SPLITS[split]:
-            objects = meta[key][local - 1]
+            objects = meta[group.metadata_key][local - 1]
             types = tuple(sorted({o["objectType"] for o in objects}))
-            out.append(Scene(scene=f"FloorPlan{base + local}", room=room, objects=types))
+            out.append(Scene(scene=scene_name(group, local), room=group.room, objects=types))
     return out
 
 
@@ -80,7 +59,7 @@ def placement_allowed(room: str) -> dict[str, bool]:
     Types without an annotation (Floor, Cabinet, StoveBurner, ...) are fixed parts of a room and
     are absent from the mapping: augmentation never adds or removes them.
     """
-    key = next(r[3] for r in ROOMS if r[1] == room)
+    key = next(g.placement_key for g in ROOMS if g.room == room)
     return {t: bool(v) for t, v in _placement()[key].items() if v is not None}
 
 
@@ -96,9 +75,9 @@ def type_flags() -> dict[str, dict[str, bool]]:
     """
     counts: dict[str, dict[str, int]] = {}
     meta = _metadata()
-    for key, _, _, _ in ROOMS:
+    for group in ROOMS:
         for local in SPLITS["train"]:
-            for o in meta[key][local - 1]:
+            for o in meta[group.metadata_key][local - 1]:
                 c = counts.setdefault(o["objectType"], dict.fromkeys(("n", *FLAGS), 0))
                 c["n"] += 1
                 for flag in FLAGS:

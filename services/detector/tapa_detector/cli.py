@@ -3,25 +3,16 @@
 from __future__ import annotations
 
 import json
-import sys
 
 import click
 
-from tapa_shared.bus import setup_logging
-from tapa_shared.cli import load_config
-from tapa_shared.config import BusConfig
+from tapa_shared.cli import fail, load_config, run, service_options
 from tapa_shared.errors import TapaError
 
 from .config import BACKENDS, MODEL_BACKENDS, DetectorConfig
+from .service import Detector, build
 
 _CONTEXT = {"help_option_names": ["-h", "--help"]}
-
-
-def _config(config_path: str | None, **overrides) -> DetectorConfig:
-    config = load_config(DetectorConfig, "detector", config_path, **overrides)
-    if config.backend not in BACKENDS:
-        raise click.UsageError(f"unknown backend {config.backend!r}: choose one of {', '.join(BACKENDS)}")
-    return config
 
 
 @click.group(context_settings=_CONTEXT)
@@ -30,23 +21,12 @@ def main() -> None:
 
 
 @main.command()
-@click.option("--config", "config_path", type=click.Path(dir_okay=False), help="TOML config ([detector], [bus]).")
+@service_options
 @click.option("--backend", type=click.Choice(BACKENDS), help="exact/noisy read the sim's masks (default exact).")
 @click.option("--model-dir", type=click.Path(file_okay=False), help="Local transformers model (model backends).")
-@click.option("--id", "instance", help="Replica id used in its key and liveliness token (default <host>-<pid>).")
-@click.option("-v", "--verbose", is_flag=True, help="Debug logging.")
-def serve(config_path, backend, model_dir, instance, verbose) -> None:
-    """Serve tapa/detector/<instance>/detect until SIGTERM; scale by starting more replicas."""
-    setup_logging(verbose)
-    config = _config(config_path, backend=backend, model_dir=model_dir, instance=instance)
-    bus = load_config(BusConfig, "bus", config_path)
-    from .service import serve as run_service
-
-    try:
-        run_service(config, bus)
-    except TapaError as exc:
-        click.echo(f"tapa-detector: {exc.message}", err=True)
-        sys.exit(1)
+def serve(**options) -> None:
+    """Serve tapa/detector/<id>/detect until SIGTERM; scale by starting more replicas."""
+    run("detector", DetectorConfig, build, **options)
 
 
 @main.command()
@@ -65,16 +45,13 @@ def detect(image, vocabulary, backend, model_dir, config_path, as_json) -> None:
     from tapa_shared.images import to_image
     from tapa_shared.schemas import DetectRequest
 
-    from .service import Detector
-
-    config = _config(config_path, backend=backend, model_dir=model_dir)
+    config = load_config(DetectorConfig, "detector", config_path, backend=backend, model_dir=model_dir)
     try:
         rgb = np.asarray(PILImage.open(image).convert("RGB"))
         detector = Detector(config)
         reply = detector.detect(DetectRequest(frame_id=image, image=to_image(rgb), vocabulary=list(vocabulary)))
     except TapaError as exc:
-        click.echo(f"tapa-detector: {exc.message}", err=True)
-        sys.exit(1)
+        fail(exc)
     if as_json:
         click.echo(json.dumps(json.loads(codec.encode(reply, "json")), indent=2))
         return

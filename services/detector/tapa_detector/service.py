@@ -1,4 +1,4 @@
-"""The detector replica: ``tapa/detector/<id>/detect`` answers a DetectRequest with labelled boxes."""
+"""The detector replica: ``keys.DETECTOR_DETECT`` on its own key answers a DetectRequest with labelled boxes."""
 
 from __future__ import annotations
 
@@ -7,7 +7,6 @@ import time
 
 from tapa_shared import keys
 from tapa_shared.bus import Service
-from tapa_shared.config import BusConfig
 from tapa_shared.schemas import Detection, DetectReply, DetectRequest
 
 from .backends import Backend, make_backend
@@ -55,23 +54,8 @@ class Detector:
         )
 
 
-def serve(config: DetectorConfig, bus: BusConfig) -> None:
-    """Load the backend (raises TapaError on a bad model), then serve until SIGTERM."""
-    detector = Detector(config)
-    service = Service("detector", bus, config.instance or None)
-    detector.replica = service.instance
-    service.queryable(
-        keys.detector_detect(service.instance),
-        DetectRequest,
-        lambda request, _key: detector.detect(request),
-        workers=config.workers,
-        queue_size=config.queue_size,
-        max_bytes=config.max_bytes,
-    )
-    log.info(
-        "detector %s serving %s with backend %s",
-        service.instance,
-        keys.detector_detect(service.instance),
-        detector.backend.name,
-    )
-    service.run()
+def build(service: Service, config: DetectorConfig) -> None:
+    """Load the backend (TapaError on a bad model) and serve this replica's ``DETECTOR_DETECT`` key."""
+    detector = Detector(config, replica=service.instance)
+    service.serve(keys.DETECTOR_DETECT, detector.detect, workers=config.workers, queue_size=config.queue_size)
+    log.info("detector %s: backend %s", service.instance, detector.backend.name)

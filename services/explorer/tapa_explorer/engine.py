@@ -1,70 +1,92 @@
 """One exploration: reachable points -> strategy -> views -> sim frames -> detectors -> fused list.
 
-Talks to the simulator and the detector replicas over the bus only. Views run on a worker
-pool (render on the sim, detect on the least-loaded replica); results are keyed by frame id
-so a frame is counted once whatever retries happened, and an exploration either has every
-frame detected or fails with a clear error.
+Talks to the simulator and the detector replicas over the bus only, through one ``Client``: the
+endpoints' retry policy, and each frame on the least-loaded live detector replica. An
+``Exploration`` is one request: its plan (points, poses, vocabulary), its views as they come in
+and its reply. Views run on a worker pool; results are keyed by frame id so a frame is counted
+once whatever retries happened, and an exploration either has every frame detected or fails
+with a clear error.
 """
 
 from __future__ import annotations
 
-import logging
 import threading
 import time
 from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor, as_completed
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+from typing import Any
 
-from tapa_shared import bus, keys
+import zenoh
+
+from tapa_shared import keys
+from tapa_shared.bus import Emit
+from tapa_shared.client import Client
+from tapa_shared.endpoint import Endpoint
 from tapa_shared.errors import ErrorCode, TapaError
 from tapa_shared.images import from_image
 from tapa_shared.schemas import (
+    Detection,
     DetectReply,
     DetectRequest,
+    ExploreParams,
     ExploreReply,
     ExploreRequest,
     FrameReply,
     FrameRequest,
+    Message,
     Pose,
     Progress,
     ReachableReply,
     ReachableRequest,
     ViewRecord,
-    VocabularyReply,
     VocabularyRequest,
 )
 
 from . import fusion, strategies
 from .config import ExplorerConfig
-from .dispatch import ReplicaPool
 from .geometry import Point3, locate
-
-log = logging.getLogger("tapa.explorer")
 
 
 @dataclass
 class ViewResult:
+    """One view as it came back: the sim's frame, the detector's reply and what it took."""
+
     index: int
     point: int
     pose: Pose
     frame: FrameReply
     detect: DetectReply
-    replica: str
-    attempts: int
+    attempts: int  # detector tries: 1 + the retries the Client reported for this frame
     render_s: float
     detect_s: float
     locations: list[Point3 | None] | None = None
+
+    @property
+    def replica(self) -> str:
+        return self.detect.replica
+
+    def record(self) -> ViewRecord:
+        return ViewRecord(
+            index=self.index,
+            frame_id=self.detect.frame_id,
+            pose=self.pose,
+            point=self.point,
+            replica=self.replica,
+            attempts=self.attempts,
+            detections=self.detect.detections,
+        )
 
 
 OnView = Callable[[ViewResult], None]
 
 
-def locations_of(frame: FrameReply, detections, config: ExplorerConfig) -> list[Point3 | None] | None:
-    """Room position of each detection, from the frame's depth (None without depth)."""
+def locations_of(frame: FrameReply, detections: list[Detection]) -> list[Point3 | None] | None:
+    """Room position of each detection, from the frame's depth and camera (None without depth)."""
     if frame.depth is None:
         return None
     depth = from_image(frame.depth)[:, :, 0]
-    return [locate(d.box, depth, frame.pose, config.fov, config.camera_height) for d in detections]
+    return [locate(d.box, depth, frame.pose, frame.camera) for d in detections]
 
 
 def frame_id(request: ExploreRequest, index: int) -> str:
@@ -72,164 +94,194 @@ def frame_id(request: ExploreRequest, index: int) -> str:
     return f"{request.scene}:{request.strategy}:g{p.grid:g}:d{p.rotation}:h{p.horizon:g}:s{p.seed}:{index:05d}"
 
 
+def _ignore(_: Progress) -> None:
+    pass
+
+
 class Explorer:
-    def __init__(self, session, config: ExplorerConfig, pool: ReplicaPool | None = None):
-        self.session = session
+    """Explorations over one session: one ``Client`` for the sim and the detectors, the vocabulary kept."""
+
+    def __init__(self, session: zenoh.Session, config: ExplorerConfig):
         self.config = config
-        self.pool = pool or ReplicaPool(session, config.detect_timeout_s, config.wait_detectors_s, config.max_attempts)
+        self.client = Client(session, "explorer", wait_s=config.wait_detectors_s)
         self._vocabulary: dict[str, list[str]] | None = None
         self._lock = threading.Lock()
 
-    def _sim(self, key: str, message, reply_type, attempts: int = 3):
-        """A sim request, tried again after a short pause when nobody answered, it timed out or was busy."""
-        for attempt in range(1, attempts + 1):
-            try:
-                return bus.request(self.session, key, message, reply_type, timeout=self.config.sim_timeout_s)
-            except TapaError as exc:
-                if exc.code not in (ErrorCode.TIMEOUT, ErrorCode.BUSY, ErrorCode.UNAVAILABLE) or attempt == attempts:
-                    if exc.code == ErrorCode.UNAVAILABLE:
-                        exc.message = f"the simulator does not answer ({exc.message}): start it with 'tapa-sim serve'"
-                    raise
-                time.sleep(0.2 * attempt)
+    def sim(self, endpoint: Endpoint, message: Message, **parts: str) -> Any:
+        """Call the sim (tried again by the endpoint's policy); ``unavailable`` says how to start it."""
+        try:
+            return self.client.call(endpoint, message, timeout=self.config.sim_timeout_s, **parts)
+        except TapaError as exc:
+            if exc.code == ErrorCode.UNAVAILABLE:
+                exc.message = f"the simulator does not answer ({exc.message}): start it with 'tapa-sim serve'"
+            raise
 
     def vocabulary(self, room: str) -> list[str]:
         with self._lock:
             if self._vocabulary is None:
-                self._vocabulary = self._sim(keys.SIM_VOCABULARY, VocabularyRequest(), VocabularyReply).rooms
+                self._vocabulary = self.sim(keys.SIM_VOCABULARY, VocabularyRequest()).rooms
         words = self._vocabulary.get(room, [])
         if not words:
             raise TapaError(ErrorCode.INVALID, f"the simulator has no vocabulary for room type {room}")
         return words
 
-    def explore(
-        self, request: ExploreRequest, emit: bus.Emit | None = None, on_view: OnView | None = None
-    ) -> ExploreReply:
+    def explore(self, request: ExploreRequest, emit: Emit | None = None, on_view: OnView | None = None) -> ExploreReply:
+        """Explore one scene: ``emit`` gets a ``plan`` Progress, then one ``view`` Progress per view."""
+        exploration = Exploration.plan(self, request, emit or _ignore, on_view)
+        exploration.view_all()
+        return exploration.reply()
+
+    def close(self) -> None:
+        self.client.close()
+
+
+@dataclass
+class Exploration:
+    """One explore request, from its plan to its reply."""
+
+    explorer: Explorer
+    request: ExploreRequest
+    reach: ReachableReply
+    selection: strategies.Selection
+    poses: list[tuple[int, Pose]]  # (standing point, pose) per view
+    vocabulary: list[str]
+    emit: Emit
+    on_view: OnView | None
+    marks: dict[str, float]  # perf_counter() as each phase ended, for the reply's timings
+    results: dict[str, ViewResult] = field(default_factory=dict)  # by frame id: a frame counts once
+
+    @classmethod
+    def plan(cls, explorer: Explorer, request: ExploreRequest, emit: Emit, on_view: OnView | None) -> Exploration:
+        """Points, poses, vocabulary and a live detector: everything checked before the first view."""
         params = request.params
         strategies.check_params(request.strategy, params)
         started = time.perf_counter()
-        reach = self._sim(keys.sim_reachable(request.scene), ReachableRequest(grid=params.grid), ReachableReply)
-        got_reachable = time.perf_counter()
+        reach = explorer.sim(keys.SIM_REACHABLE, ReachableRequest(grid=params.grid), scene=request.scene)
+        reachable = time.perf_counter()
         selection = strategies.select(request.strategy, reach.positions, params)
         poses = strategies.views(selection.points, params)
-        if len(poses) > self.config.max_views:
+        if len(poses) > explorer.config.max_views:
             raise TapaError(
                 ErrorCode.INVALID,
-                f"{len(poses)} views are more than this explorer's limit of {self.config.max_views}: "
+                f"{len(poses)} views are more than this explorer's limit of {explorer.config.max_views}: "
                 "use a larger grid, a larger unit angle or another strategy",
             )
-        vocab = self.vocabulary(reach.room)
-        self.pool.wait_for_replicas()
-        selected = time.perf_counter()
-        if emit:
-            emit(
-                Progress(stage="plan", total=len(poses), message=f"{len(selection.points)} points, {len(poses)} views")
-            )
+        vocabulary = explorer.vocabulary(reach.room)
+        explorer.client.wait_for("detector")
+        marks = {"started": started, "reachable": reachable, "selected": time.perf_counter()}
+        return cls(explorer, request, reach, selection, poses, vocabulary, emit, on_view, marks)
 
-        def one(index: int) -> ViewResult:
-            point, pose = poses[index]
-            t0 = time.perf_counter()
-            frame = self._sim(
-                keys.sim_frame(request.scene),
-                FrameRequest(
-                    pose=pose,
-                    width=params.width,
-                    height=params.height,
-                    fov=self.config.fov,
-                    include=["rgb", "mask", "depth"] if self.config.depth else ["rgb", "mask"],
-                    encoding=self.config.encoding,
-                ),
-                FrameReply,
-            )
-            if frame.rgb is None:
-                raise TapaError(ErrorCode.INTERNAL, f"the simulator sent no RGB for view {index}")
-            t1 = time.perf_counter()
-            done = self.pool.detect(
-                DetectRequest(
-                    frame_id=frame_id(request, index),
-                    image=frame.rgb,
-                    vocabulary=vocab,
-                    mask=frame.mask,
-                    instances=frame.instances,
-                    room=reach.room,
-                    seed=params.seed,
-                )
-            )
-            t2 = time.perf_counter()
-            where = locations_of(frame, done.reply.detections, self.config)
-            return ViewResult(
-                index, point, pose, frame, done.reply, done.replica, done.attempts, t1 - t0, t2 - t1, where
-            )
+    @property
+    def params(self) -> ExploreParams:
+        return self.request.params
 
-        results: dict[str, ViewResult] = {}
-        with ThreadPoolExecutor(max_workers=max(1, self.config.frame_workers), thread_name_prefix="view") as workers:
-            futures = [workers.submit(one, i) for i in range(len(poses))]
+    def view(self, index: int) -> ViewResult:
+        """Render view ``index`` on the sim, detect it on a replica, place its detections in the room."""
+        config = self.explorer.config
+        point, pose = self.poses[index]
+        t0 = time.perf_counter()
+        frame = self.explorer.sim(
+            keys.SIM_FRAME,
+            FrameRequest(
+                pose=pose,
+                width=self.params.width,
+                height=self.params.height,
+                fov=config.fov,
+                include=["rgb", "mask", "depth"] if config.depth else ["rgb", "mask"],
+                encoding=config.encoding,
+            ),
+            scene=self.request.scene,
+        )
+        if frame.rgb is None:
+            raise TapaError(ErrorCode.INTERNAL, f"the simulator sent no RGB for view {index}")
+        t1 = time.perf_counter()
+        seen: list[Progress] = []  # the Client reports each retry here before it tries again
+        detected = self.explorer.client.call(
+            keys.DETECTOR_DETECT,
+            DetectRequest(
+                frame_id=frame_id(self.request, index),
+                image=frame.rgb,
+                vocabulary=self.vocabulary,
+                mask=frame.mask,
+                instances=frame.instances,
+                room=self.reach.room,
+                seed=self.params.seed,
+            ),
+            timeout=config.detect_timeout_s,
+            on_progress=seen.append,
+        )
+        t2 = time.perf_counter()
+        attempts = 1 + sum(p.stage == "retry" for p in seen)
+        where = locations_of(frame, detected.detections)
+        return ViewResult(index, point, pose, frame, detected, attempts, t1 - t0, t2 - t1, where)
+
+    def collect(self, view: ViewResult) -> None:
+        """Count a view once and report it (``on_view``, then a ``view`` Progress)."""
+        fid = view.detect.frame_id
+        if fid != frame_id(self.request, view.index):
+            raise TapaError(ErrorCode.INTERNAL, f"replica {view.replica} answered for frame {fid}")
+        if fid in self.results:  # never count a frame twice
+            return
+        self.results[fid] = view
+        if self.on_view:
+            self.on_view(view)
+        total = len(self.poses)
+        labels = sorted({d.label for d in view.detect.detections})
+        self.emit(
+            Progress(
+                stage="view",
+                done=len(self.results),
+                total=total,
+                message=f"view {view.index + 1}/{total} on {view.replica}",
+                data={"frame_id": fid, "replica": view.replica, "labels": labels},
+            )
+        )
+
+    def view_all(self) -> None:
+        """Every view, ``frame_workers`` at once; the first failure cancels the views not started yet."""
+        points, total = len(self.selection.points), len(self.poses)
+        self.emit(Progress(stage="plan", total=total, message=f"{points} points, {total} views"))
+        workers = max(1, self.explorer.config.frame_workers)
+        with ThreadPoolExecutor(max_workers=workers, thread_name_prefix="view") as pool:
+            futures = [pool.submit(self.view, i) for i in range(total)]
             try:
                 for future in as_completed(futures):
-                    view = future.result()
-                    fid = view.detect.frame_id
-                    if fid != frame_id(request, view.index):
-                        raise TapaError(ErrorCode.INTERNAL, f"replica {view.replica} answered for frame {fid}")
-                    if fid in results:  # never count a frame twice
-                        continue
-                    results[fid] = view
-                    if on_view:
-                        on_view(view)
-                    if emit:
-                        labels = sorted({d.label for d in view.detect.detections})
-                        emit(
-                            Progress(
-                                stage="view",
-                                done=len(results),
-                                total=len(poses),
-                                message=f"view {view.index + 1}/{len(poses)} on {view.replica}",
-                                data={"frame_id": fid, "replica": view.replica, "labels": labels},
-                            )
-                        )
+                    self.collect(future.result())
             except BaseException:
                 for f in futures:
                     f.cancel()
                 raise
-        viewed = time.perf_counter()
-        ordered = sorted(results.values(), key=lambda v: v.index)
+        self.marks["viewed"] = time.perf_counter()
+
+    def reply(self) -> ExploreReply:
+        """Fuse the views into the object list and report how it went."""
+        ordered = sorted(self.results.values(), key=lambda v: v.index)
         fused = [fusion.View(v.index, v.point, v.detect.detections, v.locations) for v in ordered]
-        objects, union = fusion.fuse(fused, params)
+        objects, union = fusion.fuse(fused, self.params)
         finished = time.perf_counter()
+        marks = self.marks
         return ExploreReply(
-            scene=reach.scene,
-            room=reach.room,
-            strategy=request.strategy,
-            params=params,
+            scene=self.reach.scene,
+            room=self.reach.room,
+            strategy=self.request.strategy,
+            params=self.params,
             poses=[v.pose for v in ordered],
             n_images=len(ordered),
             objects=objects,
             union=union,
             backend=",".join(sorted({v.detect.backend for v in ordered})),
-            points=[(float(x), float(z)) for x, z in selection.points],
-            reachable=len(reach.positions),
-            k=selection.k,
-            wcss=selection.wcss,
-            views=[
-                ViewRecord(
-                    index=v.index,
-                    frame_id=v.detect.frame_id,
-                    pose=v.pose,
-                    point=v.point,
-                    replica=v.replica,
-                    attempts=v.attempts,
-                    detections=v.detect.detections,
-                )
-                for v in ordered
-            ],
+            points=[(float(x), float(z)) for x, z in self.selection.points],
+            reachable=len(self.reach.positions),
+            k=self.selection.k,
+            wcss=self.selection.wcss,
+            views=[v.record() for v in ordered],
             timings={
-                "reachable_s": got_reachable - started,
-                "select_s": selected - got_reachable,
-                "views_s": viewed - selected,
+                "reachable_s": marks["reachable"] - marks["started"],
+                "select_s": marks["selected"] - marks["reachable"],
+                "views_s": marks["viewed"] - marks["selected"],
                 "render_s": sum(v.render_s for v in ordered),
                 "detect_s": sum(v.detect_s for v in ordered),
-                "fusion_s": finished - viewed,
-                "total_s": finished - started,
+                "fusion_s": finished - marks["viewed"],
+                "total_s": finished - marks["started"],
             },
         )
-
-    def close(self) -> None:
-        self.pool.close()

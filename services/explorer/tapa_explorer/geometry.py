@@ -1,8 +1,10 @@
 """Where a detection is in the room: its box back-projected with the frame's depth.
 
-Camera model of AI2-THOR (and of the built-in simulator): eye at ``camera_height`` above the
+Camera model of AI2-THOR (and of the built-in simulator): eye at ``camera.height`` above the
 floor, yaw ``rotation`` (0 looks along +z, 90 along +x), pitch ``horizon`` (positive looks
-down), vertical field of view ``fov``, square pixels; depth is metres along the view axis.
+down), vertical field of view ``camera.fov``, square pixels; depth is metres along the view
+axis. The camera is the one the frame says it was taken with (``FrameReply.camera``): the sim
+owns the agent's eye height, the explorer never assumes it.
 """
 
 from __future__ import annotations
@@ -11,15 +13,13 @@ import math
 
 import numpy as np
 
-from tapa_shared.schemas import Pose
+from tapa_shared.schemas import Camera, Pose
 
 Point3 = tuple[float, float, float]
 DEPTH_QUANTILE = 30  # the object is usually in front of what shows around it inside its box
 
 
-def locate(
-    box: tuple[float, float, float, float], depth: np.ndarray, pose: Pose, fov: float, camera_height: float
-) -> Point3 | None:
+def locate(box: tuple[float, float, float, float], depth: np.ndarray, pose: Pose, camera: Camera) -> Point3 | None:
     """World (x, y, z) of the box centre at the depth of the box's inner half; None without valid depth."""
     height, width = depth.shape
     x0, y0, x1, y1 = box
@@ -32,11 +32,11 @@ def locate(
     if valid.size == 0:
         return None
     along = float(np.percentile(valid, DEPTH_QUANTILE))
-    f = (height / 2) / math.tan(math.radians(fov) / 2)
+    f = (height / 2) / math.tan(math.radians(camera.fov) / 2)
     u, v = (cx - width / 2) / f, (cy - height / 2) / f
     yaw, pitch = math.radians(pose.rotation), math.radians(pose.horizon)
     forward = np.array([math.sin(yaw) * math.cos(pitch), -math.sin(pitch), math.cos(yaw) * math.cos(pitch)])
     up = np.array([math.sin(yaw) * math.sin(pitch), math.cos(pitch), math.cos(yaw) * math.sin(pitch)])
     right = np.array([math.cos(yaw), 0.0, -math.sin(yaw)])
-    point = np.array([pose.x, camera_height, pose.z]) + along * (forward + u * right - v * up)
+    point = np.array([pose.x, camera.height, pose.z]) + along * (forward + u * right - v * up)
     return (round(float(point[0]), 3), round(float(point[1]), 3), round(float(point[2]), 3))

@@ -2,32 +2,17 @@
 
 from __future__ import annotations
 
-import contextlib
-import logging
+from collections.abc import Callable
 
 from tapa_shared import keys
 from tapa_shared.bus import Service
-from tapa_shared.config import BusConfig
-from tapa_shared.schemas import ExploreRequest
 
 from .config import ExplorerConfig
 from .engine import Explorer
 
-log = logging.getLogger("tapa.explorer")
 
-
-def serve(config: ExplorerConfig, bus: BusConfig) -> None:
-    service = Service("explorer", bus, config.instance or None)
+def build(service: Service, config: ExplorerConfig) -> Callable[[], None]:
+    """Serve ``EXPLORER_EXPLORE``; the returned cleanup stops following the detectors' liveliness."""
     explorer = Explorer(service.session, config)
-    service.queryable(
-        keys.EXPLORER_EXPLORE,
-        ExploreRequest,
-        lambda request, _key, emit: explorer.explore(request, emit),
-        workers=config.workers,
-        streaming=True,
-    )
-    try:
-        service.run()
-    finally:
-        with contextlib.suppress(Exception):  # the session is already closed: nothing left to undeclare
-            explorer.close()
+    service.serve(keys.EXPLORER_EXPLORE, explorer.explore, workers=config.workers)
+    return explorer.close

@@ -1,8 +1,9 @@
-"""Plan jobs: accepted (recorded), queued, orchestrated explore -> detect -> plan, streamed.
+"""Jobs: accepted (recorded), queued, orchestrated explore -> detect -> plan, streamed.
 
 Zenoh and HTTP clients share one ``JobManager``: a job runs on a worker thread whatever
 happens to the client that asked, so a client that disconnects mid-stream still gets its
 plan stored; each client reads only its own job's event list, so streams never mix.
+Every call out of the gateway goes through the manager's one ``Client``.
 """
 
 from __future__ import annotations
@@ -14,11 +15,13 @@ import time
 import uuid
 from collections.abc import Iterator
 from dataclasses import dataclass, field
+from typing import Any
 
 import msgspec
-import zenoh
 
 from tapa_shared import bus, keys
+from tapa_shared.client import Client
+from tapa_shared.endpoint import Endpoint
 from tapa_shared.errors import ErrorCode, TapaError
 from tapa_shared.schemas import (
     ErrorReply,
@@ -26,24 +29,26 @@ from tapa_shared.schemas import (
     ExploreRequest,
     GatewayPlanReply,
     GatewayPlanRequest,
+    Message,
     PlanReply,
     PlanRequest,
     Progress,
 )
 
 from .config import GatewayConfig
-from .store import Store
+from .store import SceneObjects, Store
 
 log = logging.getLogger("tapa.gateway")
 
 Event = Progress | GatewayPlanReply | ExploreReply | ErrorReply
-SERVICE_OF_KEY = {keys.EXPLORER_EXPLORE: "explorer", keys.PLANNER_PLAN: "planner"}
 
 
 @dataclass
 class Job:
+    """One accepted request and its events; a subclass per request type records and runs it."""
+
     id: str
-    request: GatewayPlanRequest | ExploreRequest
+    request: Any
     events: list[Event] = field(default_factory=list)
     done: bool = False
     _cond: threading.Condition = field(default_factory=threading.Condition)
@@ -72,19 +77,115 @@ class Job:
             if finished:
                 return
 
-    def result(self, timeout: float | None = None) -> Event:
-        *_, last = self.stream(timeout)
-        return last
+    def outcome(self, timeout: float | None = None) -> GatewayPlanReply | ExploreReply:
+        """The final reply, once there is one; the job's error as the ``TapaError`` it was."""
+        *_, final = self.stream(timeout)
+        if isinstance(final, ErrorReply):
+            raise TapaError(final.code, final.message, final.details)
+        return final
+
+    def check(self) -> None:
+        """Refuse what the schema cannot express (rules spanning fields) before the job is accepted."""
+
+    def accepted(self, store: Store) -> None:
+        """Record the job before any work starts (plan requests are; explorations are not)."""
+
+    def failed(self, store: Store, exc: TapaError) -> None:
+        """End the job with its error (recorded where the job is)."""
+        self.push(ErrorReply(code=str(exc.code), message=exc.message, details=exc.details), final=True)
+
+    def run(self, jobs: JobManager) -> GatewayPlanReply | ExploreReply:
+        """Do the work (on a worker thread); the reply becomes the job's final event."""
+        raise NotImplementedError(f"{type(self).__name__} does not say how it runs")
+
+
+class ExploreJob(Job):
+    """``tapa/explore``: explore a scene and store its object list (not in the request history)."""
+
+    request: ExploreRequest
+
+    def run(self, jobs: JobManager) -> ExploreReply:
+        return jobs.explore(self.request, self, time.monotonic() + jobs.config.explore_timeout_s)
+
+
+class PlanJob(Job):
+    """``tapa/plan``: the object list (given, stored or explored), then the planner; recorded from start to end."""
+
+    request: GatewayPlanRequest
+
+    def check(self) -> None:
+        if self.request.objects is None and self.request.scene is None:
+            raise TapaError(ErrorCode.INVALID, "give a 'scene' to explore or an 'objects' list to plan with")
+
+    def accepted(self, store: Store) -> None:
+        req = self.request
+        store.accept(self.id, req.instruction, req.scene, msgspec.to_builtins(req))
+
+    def failed(self, store: Store, exc: TapaError) -> None:
+        store.update(self.id, status="failed", error_code=str(exc.code), error_message=exc.message)
+        super().failed(store, exc)
+
+    def run(self, jobs: JobManager) -> GatewayPlanReply:
+        req = self.request
+        started = time.monotonic()
+        deadline = started + jobs.config.explore_timeout_s + jobs.config.plan_timeout_s
+        jobs.store.update(self.id, status="running")
+        timings: dict[str, float] = {}
+        explore: ExploreReply | None = None
+        if req.objects is not None:
+            objects = list(dict.fromkeys(req.objects))
+        else:
+            stored = None if req.refresh else jobs.store.latest_scene_objects(req.scene)
+            ttl = jobs.config.objects_ttl_s
+            if stored is not None and (ttl <= 0 or time.time() - stored.created_at <= ttl):
+                objects = stored.objects
+                self.push(
+                    Progress(
+                        stage="objects",
+                        message=f"reusing the stored object list of {req.scene}",
+                        data={"strategy": stored.strategy, "count": len(objects)},
+                    )
+                )
+            else:
+                t0 = time.monotonic()
+                explore = jobs.explore(
+                    ExploreRequest(scene=req.scene, strategy=req.strategy, params=req.params), self, deadline
+                )
+                timings["explore_s"] = time.monotonic() - t0
+                objects = [o.name for o in explore.objects]
+            if not objects:
+                raise TapaError(ErrorCode.INVALID, f"no objects were found in {req.scene}: nothing to plan with")
+        jobs.store.update(self.id, objects=objects)
+        self.push(Progress(stage="planning", message="planning", data={"objects": objects}))
+        t0 = time.monotonic()
+        plan: PlanReply = jobs.call(
+            keys.PLANNER_PLAN,
+            PlanRequest(instruction=req.instruction, objects=objects, options=req.options),
+            jobs.config.plan_timeout_s,
+            self,
+            deadline,
+        )
+        timings["plan_s"] = time.monotonic() - t0
+        timings["total_s"] = time.monotonic() - started
+        reply = GatewayPlanReply(
+            request_id=self.id, scene=req.scene, objects=objects, plan=plan, explore=explore, timings=timings
+        )
+        jobs.store.update(
+            self.id, status="done", plan=msgspec.to_builtins(reply), model=plan.model, seed=plan.seed, timings=timings
+        )
+        return reply
+
+
+JOB_OF_REQUEST: dict[type, type[Job]] = {GatewayPlanRequest: PlanJob, ExploreRequest: ExploreJob}
 
 
 class JobManager:
     KEEP_FINISHED = 1000
 
-    def __init__(self, session: zenoh.Session, store: Store, config: GatewayConfig):
-        self.session = session
+    def __init__(self, client: Client, store: Store, config: GatewayConfig):
+        self.client = client
         self.store = store
         self.config = config
-        self.live = bus.LiveSet(session)
         self._queue: queue.Queue[Job] = queue.Queue(maxsize=config.queue_size)
         self._jobs: dict[str, Job] = {}
         self._lock = threading.Lock()
@@ -98,51 +199,47 @@ class JobManager:
     # --- submitting ------------------------------------------------------------------
 
     def submit(self, request: GatewayPlanRequest | ExploreRequest) -> Job:
-        if isinstance(request, GatewayPlanRequest):
-            self._check_plan_request(request)
-        job = Job(id=uuid.uuid4().hex[:16], request=request)
+        job = JOB_OF_REQUEST[type(request)](id=uuid.uuid4().hex[:16], request=request)
+        job.check()
         if self._queue.full():
             raise TapaError(ErrorCode.BUSY, f"gateway is busy: {self._queue.maxsize} requests queued, retry later")
-        if isinstance(request, GatewayPlanRequest):
-            self.store.accept(job.id, request.instruction, request.scene, msgspec.to_builtins(request))
+        job.accepted(self.store)
         with self._lock:
             self._jobs[job.id] = job
         try:
             self._queue.put_nowait(job)
         except queue.Full:
-            self._fail(job, TapaError(ErrorCode.BUSY, "gateway is busy, retry later"))
-            raise TapaError(ErrorCode.BUSY, "gateway is busy, retry later") from None
+            busy = TapaError(ErrorCode.BUSY, "gateway is busy, retry later")
+            job.failed(self.store, busy)
+            raise busy from None
         return job
-
-    def _check_plan_request(self, request: GatewayPlanRequest) -> None:
-        # The schema bounds each field; what spans fields is checked here.
-        if request.objects is None and request.scene is None:
-            raise TapaError(ErrorCode.INVALID, "give a 'scene' to explore or an 'objects' list to plan with")
 
     def get(self, job_id: str) -> Job | None:
         with self._lock:
             return self._jobs.get(job_id)
 
+    def scene_objects(self, scene: str) -> SceneObjects:
+        """The latest stored object list of ``scene``; ``not_found`` before it was explored."""
+        stored = self.store.latest_scene_objects(scene)
+        if stored is None:
+            raise TapaError(ErrorCode.NOT_FOUND, f"no object list stored for {scene} yet: explore it first")
+        return stored
+
     # --- running ---------------------------------------------------------------------
 
     def _work(self) -> None:
-        while not self._stop.is_set():
-            try:
-                job = self._queue.get(timeout=0.2)
-            except queue.Empty:
-                continue
-            try:
-                if isinstance(job.request, GatewayPlanRequest):
-                    self._run_plan(job)
-                else:
-                    self._run_explore(job)
-            except TapaError as exc:
-                self._fail(job, exc)
-            except Exception as exc:  # never lose a job to a bug: record it as failed
-                log.exception("job %s failed", job.id)
-                self._fail(job, TapaError(ErrorCode.INTERNAL, f"{type(exc).__name__}: {exc}"))
-            finally:
-                self._forget_old()
+        bus.drain(self._queue, self._stop, self._run)
+
+    def _run(self, job: Job) -> None:
+        try:
+            job.push(job.run(self), final=True)
+        except TapaError as exc:
+            job.failed(self.store, exc)
+        except Exception as exc:  # never lose a job to a bug: record it as failed
+            log.exception("job %s failed", job.id)
+            job.failed(self.store, TapaError(ErrorCode.INTERNAL, f"{type(exc).__name__}: {exc}"))
+        finally:
+            self._forget_old()
 
     def _forget_old(self) -> None:
         # Recent jobs stay in memory for late stream readers; the store keeps every job for good.
@@ -151,102 +248,24 @@ class JobManager:
             for job in finished[: max(0, len(finished) - self.KEEP_FINISHED)]:
                 del self._jobs[job.id]
 
-    def _fail(self, job: Job, exc: TapaError) -> None:
-        if isinstance(job.request, GatewayPlanRequest):
-            self.store.update(job.id, status="failed", error_code=str(exc.code), error_message=exc.message)
-        job.push(ErrorReply(code=str(exc.code), message=exc.message, details=exc.details), final=True)
+    def call(self, endpoint: Endpoint, message: Message, timeout: float, job: Job, deadline: float) -> Any:
+        """Call a service for ``job``: ``unavailable`` naming it at once when it is not running, its
+        progress into the job's events, a busy service tried again until ``deadline``."""
+        self.client.require(endpoint.owner)
+        return self.client.call(endpoint, message, timeout=timeout, on_progress=job.push, deadline=deadline)
 
-    def require(self, service: str) -> None:
-        if not self.live.instances(service):
-            raise TapaError(
-                ErrorCode.UNAVAILABLE,
-                f"the {service} service is not running (no liveliness token under tapa/alive/{service}/); "
-                "start it or run 'tapa up'",
-                {"service": service},
-            )
-
-    def _call(self, key: str, message, reply_type, timeout: float, job: Job, deadline: float):
-        """Request with retries while the callee answers busy, until the job's deadline."""
-        service = SERVICE_OF_KEY[key]
-        backoff = 0.2
-        while True:
-            self.require(service)
-            try:
-                return bus.request(self.session, key, message, reply_type, timeout=timeout, on_progress=job.push)
-            except TapaError as exc:
-                if exc.code != ErrorCode.BUSY or time.monotonic() + backoff > deadline:
-                    if exc.code in (ErrorCode.UNAVAILABLE, ErrorCode.TIMEOUT):
-                        exc.details.setdefault("service", service)
-                    raise
-            time.sleep(backoff)
-            backoff = min(backoff * 2, 2.0)
-
-    def _explore(self, request: ExploreRequest, job: Job, deadline: float) -> ExploreReply:
+    def explore(self, request: ExploreRequest, job: Job, deadline: float) -> ExploreReply:
         job.push(Progress(stage="exploring", message=f"exploring {request.scene} ({request.strategy})"))
-        reply = self._call(keys.EXPLORER_EXPLORE, request, ExploreReply, self.config.explore_timeout_s, job, deadline)
+        reply = self.call(keys.EXPLORER_EXPLORE, request, self.config.explore_timeout_s, job, deadline)
         names = [o.name for o in reply.objects]
         self.store.save_scene_objects(
             request.scene, request.strategy, msgspec.to_builtins(request.params), names, msgspec.to_builtins(reply)
         )
         return reply
 
-    def _run_explore(self, job: Job) -> None:
-        deadline = time.monotonic() + self.config.explore_timeout_s
-        job.push(self._explore(job.request, job, deadline), final=True)
-
-    def _run_plan(self, job: Job) -> None:
-        req: GatewayPlanRequest = job.request
-        started = time.monotonic()
-        deadline = started + self.config.explore_timeout_s + self.config.plan_timeout_s
-        self.store.update(job.id, status="running")
-        timings: dict[str, float] = {}
-        explore: ExploreReply | None = None
-        if req.objects is not None:
-            objects = list(dict.fromkeys(req.objects))
-        else:
-            stored = None if req.refresh else self.store.latest_scene_objects(req.scene)
-            ttl = self.config.objects_ttl_s
-            if stored is not None and (ttl <= 0 or time.time() - stored.created_at <= ttl):
-                objects = stored.objects
-                job.push(
-                    Progress(
-                        stage="objects",
-                        message=f"reusing the stored object list of {req.scene}",
-                        data={"strategy": stored.strategy, "count": len(objects)},
-                    )
-                )
-            else:
-                t0 = time.monotonic()
-                explore = self._explore(
-                    ExploreRequest(scene=req.scene, strategy=req.strategy, params=req.params), job, deadline
-                )
-                timings["explore_s"] = time.monotonic() - t0
-                objects = [o.name for o in explore.objects]
-            if not objects:
-                raise TapaError(ErrorCode.INVALID, f"no objects were found in {req.scene}: nothing to plan with")
-        self.store.update(job.id, objects=objects)
-        job.push(Progress(stage="planning", message="planning", data={"objects": objects}))
-        t0 = time.monotonic()
-        plan: PlanReply = self._call(
-            keys.PLANNER_PLAN,
-            PlanRequest(instruction=req.instruction, objects=objects, options=req.options),
-            PlanReply,
-            self.config.plan_timeout_s,
-            job,
-            deadline,
-        )
-        timings["plan_s"] = time.monotonic() - t0
-        timings["total_s"] = time.monotonic() - started
-        reply = GatewayPlanReply(
-            request_id=job.id, scene=req.scene, objects=objects, plan=plan, explore=explore, timings=timings
-        )
-        self.store.update(
-            job.id, status="done", plan=msgspec.to_builtins(reply), model=plan.model, seed=plan.seed, timings=timings
-        )
-        job.push(reply, final=True)
-
     def close(self) -> None:
         self._stop.set()
+        # One bound for all: a worker inside a long call is a daemon thread and ends with the process.
+        deadline = time.monotonic() + 2.0
         for t in self._threads:
-            t.join(timeout=2.0)
-        self.live.close()
+            t.join(timeout=max(0.0, deadline - time.monotonic()))

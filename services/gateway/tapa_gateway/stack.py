@@ -14,12 +14,13 @@ import signal
 import subprocess
 import sys
 import time
+from collections import Counter
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import psutil
 
-from tapa_shared import bus
+from tapa_shared import bus, keys
 from tapa_shared.config import BusConfig
 from tapa_shared.errors import ErrorCode, TapaError
 
@@ -157,30 +158,26 @@ def up(
                 if time.monotonic() > deadline:
                     raise
         live = bus.LiveSet(session)
-        counts: dict[str, int] = {}
+        counts: Counter[str] = Counter()
 
-        def ready(keys: set[str]) -> bool:
+        def ready(alive: set[str]) -> bool:
             counts.clear()
-            for key in keys:
-                service = key.split("/")[2]
-                counts[service] = counts.get(service, 0) + 1
+            counts.update(parts[0] for parts in map(keys.alive_parts, alive) if parts is not None)
             if progress:
-                progress(sum(min(counts.get(s, 0), n) for s, n in want.items()), sum(want.values()))
-            return all(counts.get(s, 0) >= n for s, n in want.items())
+                progress(sum(min(counts[s], n) for s, n in want.items()), sum(want.values()))
+            return all(counts[s] >= n for s, n in want.items())
 
         while not live.wait_for(ready, 0.5):
             if proc.poll() is not None or time.monotonic() > deadline:
-                missing = [f"{s} ({counts.get(s, 0)}/{n})" for s, n in want.items() if counts.get(s, 0) < n]
+                missing = [f"{s} ({counts[s]}/{n})" for s, n in want.items() if counts[s] < n]
                 if proc.poll() is not None:
                     why = _exited(paths)
                 else:
                     why = f"not alive after {timeout:g} s"
                 raise _not_up(paths, missing, why)
-        result = UpResult(pid=proc.pid, log=str(paths.log))
-        for s in want:
-            result.alive[s] = live.instances(s)
+        alive = live.by_service()
         live.close()
-        return result
+        return UpResult(alive={s: alive.get(s, []) for s in want}, pid=proc.pid, log=str(paths.log))
     except BaseException:
         down(run_dir=paths.run_dir)
         raise
@@ -220,10 +217,7 @@ def status(bus_cfg: BusConfig, settle: float = 0.5) -> dict[str, list[str]]:
     try:
         live = bus.LiveSet(session)
         time.sleep(settle)  # the history of existing tokens arrives asynchronously
-        found: dict[str, list[str]] = {}
-        for key in sorted(live.keys()):
-            _, _, service, instance = key.split("/", 3)
-            found.setdefault(service, []).append(instance)
+        found = live.by_service()
         live.close()
         return found
     finally:

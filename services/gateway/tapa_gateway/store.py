@@ -14,6 +14,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from tapa_shared.schemas import SceneObjectsReply
+
 SCHEMA = """
 CREATE TABLE IF NOT EXISTS plan_requests (
     id TEXT PRIMARY KEY,
@@ -54,6 +56,12 @@ class SceneObjects:
     strategy: str
     objects: list[str]
     explore: dict[str, Any]
+
+    def reply(self) -> SceneObjectsReply:
+        """What ``tapa/scenes/<scene>/objects`` answers (the HTTP route adds the poses)."""
+        return SceneObjectsReply(
+            scene=self.scene, strategy=self.strategy, objects=self.objects, created_at=self.created_at
+        )
 
 
 class Store:

@@ -2,28 +2,18 @@
 
 from __future__ import annotations
 
-import logging
 import sys
 
 import click
 import msgspec
 
 from tapa_shared.bus import setup_logging
-from tapa_shared.cli import fail, load_config
-from tapa_shared.config import BusConfig
+from tapa_shared.cli import fail, load_config, run, service_options
 from tapa_shared.errors import TapaError
 from tapa_shared.plans import format_plan
 from tapa_shared.schemas import PlanRequest
 
 from .config import PlannerConfig
-
-log = logging.getLogger("tapa.planner")
-
-
-def _config_option(f):
-    return click.option(
-        "--config", "config_path", type=click.Path(dir_okay=False), help="TOML config file ([planner] and [bus])."
-    )(f)
 
 
 @click.group(context_settings={"help_option_names": ["-h", "--help"]})
@@ -32,24 +22,12 @@ def main() -> None:
 
 
 @main.command()
-@_config_option
-@click.option("--id", "instance", help="Instance id in the liveliness key tapa/alive/planner/<id> (default host-pid).")
-@click.option("-v", "--verbose", is_flag=True, help="Debug logging.")
-def serve(config_path: str | None, instance: str | None, verbose: bool) -> None:
+@service_options
+def serve(**options) -> None:
     """Answer PlanRequests on tapa/planner/plan, streaming steps as they are decoded."""
-    from .service import build_service
+    from .service import build
 
-    setup_logging(verbose)
-    cfg = load_config(PlannerConfig, "planner", config_path)
-    bus = load_config(BusConfig, "bus", config_path)
-    try:
-        service, planner = build_service(bus, cfg, instance)
-    except TapaError as exc:
-        fail(exc)
-    except ValueError as exc:
-        raise click.UsageError(str(exc)) from None
-    log.info("planner: serving %s with %s", "tapa/planner/plan", planner.model_id)
-    service.run()
+    run("planner", PlannerConfig, build, **options)
 
 
 @main.command()
@@ -63,7 +41,7 @@ def serve(config_path: str | None, instance: str | None, verbose: bool) -> None:
 @click.option("--json", "as_json", is_flag=True, help="Print the PlanReply as JSON.")
 @click.option("--model", "model_path", type=click.Path(dir_okay=False), help="A GGUF model file (default: config).")
 @click.option("--lora", "lora_path", type=click.Path(dir_okay=False), help="A LoRA adapter in GGUF form.")
-@_config_option
+@click.option("--config", "config_path", type=click.Path(dir_okay=False), help="TOML config file ([planner]).")
 def plan(
     instruction: str,
     objects: str,

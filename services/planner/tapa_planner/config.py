@@ -4,9 +4,11 @@ from __future__ import annotations
 
 import dataclasses
 
+from tapa_shared.config import ServiceConfig
+
 
 @dataclasses.dataclass
-class PlannerConfig:
+class PlannerConfig(ServiceConfig):
     # Which model: a shipped name, ignored when model_path is set. "tapa-smollm2-135m" is SmolLM2-135M with the
     # project's tuned LoRA adapter; "smollm2-135m" and "gemma3-270m" are the untuned base models.
     model: str = "tapa-smollm2-135m"

@@ -12,7 +12,7 @@ import functools
 import logging
 import threading
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Generator, Iterator
 from dataclasses import dataclass
 
 import llama_cpp
@@ -24,6 +24,7 @@ from tapa_shared.schemas import PlanOptions, PlanReply, PlanRequest, PlanStep
 
 from .config import PlannerConfig
 from .grammar import compile_grammar, plan_grammar
+from .greedy import GreedyGrammar, greedy_tokens
 from .models import UNTUNED_FEW_SHOT, LoadedModel, load_model
 from .prompt import BUILTIN_EXAMPLES, PromptBuilder, Segment, load_examples
 
@@ -200,10 +201,11 @@ class Planner:
         grammar_started = time.perf_counter()
         grammar = self._grammar(checked.names, options.max_steps) if options.grammar else None
         grammar_s = time.perf_counter() - grammar_started
+        decoding = _Decoding(self, checked, options, grammar, started + self.cfg.request_timeout_s, on_step)
         with self._lock:
             decode_started = time.perf_counter()
             cached = self._restore_prefix()
-            decoded = self._decode(tokens, checked, request, grammar, started, on_step)
+            decoded = decoding.run(self._generate(tokens, options, grammar))
             finished = time.perf_counter()
         first_token_at = decoded.first_token_at or finished
         prompt_s = first_token_at - decode_started
@@ -236,20 +238,16 @@ class Planner:
             finish_reason=decoded.finish,
         )
 
-    def _decode(
-        self,
-        tokens: list[int],
-        checked: _Checked,
-        request: PlanRequest,
-        grammar: llama_cpp.LlamaGrammar | None,
-        started: float,
-        on_step: OnStep | None,
-    ) -> _Decoded:
-        options = request.options
+    def _generate(
+        self, tokens: list[int], options: PlanOptions, grammar: llama_cpp.LlamaGrammar | None
+    ) -> Generator[int, None, None]:
+        """The sampled tokens after ``tokens``; call with the prefix restored and the lock held."""
         cfg = self.cfg
-        deadline = started + cfg.request_timeout_s
+        if options.temperature == 0.0 and cfg.repeat_penalty == 1.0:  # greedy: the same tokens, sooner
+            checker = GreedyGrammar(self._vocab, grammar, self.llm.n_vocab()) if grammar is not None else None
+            return greedy_tokens(self.llm, tokens, checker)
         self.llm.set_seed(options.seed)
-        generator = self.llm.generate(
+        return self.llm.generate(
             tokens,
             top_k=cfg.top_k,
             top_p=cfg.top_p,
@@ -258,100 +256,109 @@ class Planner:
             repeat_penalty=cfg.repeat_penalty,
             grammar=grammar,
         )
-        out = _Decoded("", [], [], "length", 0, 0.0, 0.0)
-        lines: list[str] = []
-        guard = _LoopGuard()
-        try:
-            out.finish = self._decode_lines(generator, checked, options, grammar, deadline, out, lines, guard, on_step)
-            if out.finish != "repeat":
-                for step in guard.release():  # a plan may end on a step it had before
-                    self._emit(step, out, on_step)
-            return out
-        finally:
-            generator.close()
-            out.raw = "\n".join(lines)
 
-    def _decode_lines(
+
+class _Decoding:
+    """One request's decoding: what was asked, the lines and steps decoded so far, and why it stopped.
+
+    Lines become steps as they complete; steps go through the loop guard to ``on_step`` in order.
+    """
+
+    def __init__(
         self,
-        generator: Iterator[int],
+        planner: Planner,
         checked: _Checked,
         options: PlanOptions,
         grammar: llama_cpp.LlamaGrammar | None,
         deadline: float,
-        out: _Decoded,
-        lines: list[str],
-        guard: _LoopGuard,
         on_step: OnStep | None,
-    ) -> str:
-        """Decode into ``out`` and ``lines`` line by line; return why decoding stopped."""
+    ):
+        self.planner = planner
+        self.checked = checked
+        self.options = options
+        self.grammar = grammar
+        self.deadline = deadline  # time.perf_counter() past which the request times out
+        self.on_step = on_step
+        self.out = _Decoded("", [], [], "length", 0, 0.0, 0.0)
+        self.lines: list[str] = []
+        self.guard = _LoopGuard()
+
+    def run(self, generator: Generator[int, None, None]) -> _Decoded:
+        """Decode what ``generator`` samples until the plan ends; ``out.raw`` is set whatever happens."""
+        out = self.out
+        try:
+            out.finish = self._decode_lines(generator)
+            if out.finish != "repeat":
+                for step in self.guard.release():  # a plan may end on a step it had before
+                    self._emit(step)
+            return out
+        finally:
+            generator.close()
+            out.raw = "\n".join(self.lines)
+
+    def _decode_lines(self, generator: Iterator[int]) -> str:
+        """Decode line by line; return why decoding stopped."""
+        out, options, llm = self.out, self.options, self.planner.llm
         pending = b""  # bytes of the line being decoded (a UTF-8 character may span tokens)
         finish = "length"
         for token in generator:
             if out.completion_tokens == 0:
                 out.first_token_at = time.perf_counter()
-            if llama_cpp.llama_vocab_is_eog(self._vocab, token):
+            if llama_cpp.llama_vocab_is_eog(self.planner._vocab, token):
                 finish = "stop"
                 break
             out.completion_tokens += 1
-            pending += self.llm.detokenize([token])
+            pending += llm.detokenize([token])
             *complete, pending = pending.split(b"\n")
             for raw_line in complete:
                 line = raw_line.decode("utf-8", "replace")
-                lines.append(line)
-                stop = self._take_line(line, checked, out, guard, options.max_steps, on_step)
+                self.lines.append(line)
+                stop = self._take_line(line)
                 if stop:
                     return stop
-            if grammar is not None and pending == DONE_BYTES:
+            if self.grammar is not None and pending == DONE_BYTES:
                 # The grammar allows nothing after Done but the end token: no need to wait for it.
-                lines.append(DONE)
+                self.lines.append(DONE)
                 return "done"
             if out.completion_tokens >= options.max_tokens:
                 break
-            if time.perf_counter() > deadline:
+            if time.perf_counter() > self.deadline:
                 raise TapaError(
                     ErrorCode.TIMEOUT,
-                    f"planning took longer than {self.cfg.request_timeout_s:g} s (request_timeout_s); "
+                    f"planning took longer than {self.planner.cfg.request_timeout_s:g} s (request_timeout_s); "
                     f"{len(out.steps)} steps were decoded",
                 )
         if pending:
             line = pending.decode("utf-8", "replace")
-            lines.append(line)
-            if grammar is None:  # under the grammar an unfinished line is an unfinished step: raw only
-                return self._take_line(line, checked, out, guard, options.max_steps, on_step) or finish
+            self.lines.append(line)
+            if self.grammar is None:  # under the grammar an unfinished line is an unfinished step: raw only
+                return self._take_line(line) or finish
         return finish
 
-    def _take_line(
-        self,
-        line: str,
-        checked: _Checked,
-        out: _Decoded,
-        guard: _LoopGuard,
-        max_steps: int,
-        on_step: OnStep | None,
-    ) -> str | None:
+    def _take_line(self, line: str) -> str | None:
         """Parse one decoded line into ``out``; return why decoding should stop, if it should."""
         if line.lstrip().startswith(_FREE_TEXT_STOPS):
             return "stop"
-        parsed = parse_plan(line, checked.objects)
+        out = self.out
+        parsed = parse_plan(line, self.checked.objects)
         if parsed.done:
             return "done"
         for name in parsed.unknown_targets:
             if name not in out.unknown:
                 out.unknown.append(name)
         for step in parsed.steps:
-            ready, loop = guard.add(step)
+            ready, loop = self.guard.add(step)
             for certain in ready:
-                self._emit(certain, out, on_step)
+                self._emit(certain)
             if loop:
                 return "repeat"  # small untuned models loop; the loop's steps are dropped
-            if len(out.steps) + (guard.held is not None) >= max_steps:
+            if len(out.steps) + (self.guard.held is not None) >= self.options.max_steps:
                 return "max_steps"
         return None
 
-    @staticmethod
-    def _emit(step: PlanStep, out: _Decoded, on_step: OnStep | None) -> None:
-        out.steps.append(step)
-        if len(out.steps) == 1:
-            out.first_step_at = time.perf_counter()
-        if on_step is not None:
-            on_step(step)
+    def _emit(self, step: PlanStep) -> None:
+        self.out.steps.append(step)
+        if len(self.out.steps) == 1:
+            self.out.first_step_at = time.perf_counter()
+        if self.on_step is not None:
+            self.on_step(step)

@@ -1,7 +1,8 @@
-"""The TaPA prompt: Alpaca style by default, the model's chat template as an option.
+"""The planner's prompt styles: Alpaca by default, the model's chat template as an option.
 
-The paper prompts its tuned LLaMA with ``Instruction: X_q. Input: X_l. Response: X_a``; the
-usual concrete form is the Alpaca template. The input is the object list in natural words.
+The Alpaca text itself (header, rules, the request segment) is ``tapa_shared.prompts``, which
+the tuner trains on too; this module adds what only the planner does with it: few-shot
+examples (``examples.toml`` built in, or a user's file) and the chat style.
 
 A prompt is a list of segments ``(text, special)``: template text may contain control
 tokens (``<|im_start|>``), user text never does, so the two are tokenized apart and an
@@ -15,6 +16,7 @@ import json
 import re
 import tomllib
 from dataclasses import dataclass
+from importlib import resources
 from pathlib import Path
 
 from llama_cpp.llama_chat_format import Jinja2ChatFormatter
@@ -40,36 +42,6 @@ class Example:
     instruction: str
     objects: tuple[str, ...]  # scene types, rendered with natural_name like a request's
     plan: str  # the response in the plan format, ending with Done
-
-
-# Two short plans from rooms other than the ones tests ask about: small untuned models copy
-# the format (and the habit of stopping) from these much more than from the rules.
-BUILTIN_EXAMPLES = (
-    Example(
-        instruction="Pour me a glass of wine.",
-        objects=("Fridge", "WineBottle", "Mug", "CounterTop", "Sink", "Apple"),
-        plan=(
-            "Step 1. Move to the counter top (Target: counter top)\n"
-            "Step 2. Grasp the wine bottle (Target: wine bottle)\n"
-            "Step 3. Pour the wine into the mug (Target: wine bottle, mug)\n"
-            "Step 4. Place the wine bottle on the counter top (Target: wine bottle, counter top)\n"
-            "Step 5. Grasp the mug (Target: mug)\n"
-            "Step 6. Move to the person (Target: person)\n"
-            "Done"
-        ),
-    ),
-    Example(
-        instruction="Turn on the desk lamp so I can read.",
-        objects=("Bed", "Desk", "DeskLamp", "Book", "Pillow", "Laptop"),
-        plan=(
-            "Step 1. Move to the desk (Target: desk)\n"
-            "Step 2. Press the switch of the desk lamp (Target: desk lamp)\n"
-            "Step 3. Grasp the book (Target: book)\n"
-            "Step 4. Move to the person (Target: person)\n"
-            "Done"
-        ),
-    ),
-)
 
 
 def _example(item: object, where: str) -> Example:
@@ -104,6 +76,10 @@ def load_examples(path: str | Path) -> tuple[Example, ...]:
     return tuple(_example(item, f"{p} example {n + 1}") for n, item in enumerate(items))
 
 
+# Checked like a user's file, so the built-in examples cannot drift from what a file may say.
+BUILTIN_EXAMPLES = load_examples(Path(str(resources.files("tapa_planner").joinpath("examples.toml"))))
+
+
 _SENTINEL = re.compile("\x1e(\\d+)\x1f")
 
 
@@ -131,8 +107,8 @@ class PromptBuilder:
     def build(self, instruction: str, objects: list[str]) -> Prompt:
         if self._chat is not None:
             return self._chat_prompt(instruction, objects)
-        # tapa_shared.prompts is the few_shot = 0 form (what a tuned model is trained on); examples
-        # go between its constant prefix and the request, as earlier turns of the same template.
+        # Without examples this is exactly what a tuned model was trained on; examples go between
+        # the constant prefix and the request, as earlier turns of the same template.
         prefix, request = prompt_segments(instruction, objects)
         for ex in self.examples:
             prefix += prompt_segments(ex.instruction, ex.objects)[1] + ex.plan + "\n\n"

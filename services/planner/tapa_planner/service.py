@@ -8,15 +8,12 @@ import msgspec
 
 from tapa_shared import keys
 from tapa_shared.bus import Emit, Service
-from tapa_shared.config import BusConfig
 from tapa_shared.schemas import PlanReply, PlanRequest, PlanStep, Progress
 
 from .config import PlannerConfig
 from .planner import Planner
 
 log = logging.getLogger("tapa.planner")
-
-SERVICE = "planner"
 
 
 def step_progress(step: PlanStep, done: int, total: int) -> Progress:
@@ -30,7 +27,7 @@ def step_progress(step: PlanStep, done: int, total: int) -> Progress:
 
 
 def handler(planner: Planner):
-    def handle(request: PlanRequest, key: str, emit: Emit) -> PlanReply:
+    def handle(request: PlanRequest, emit: Emit) -> PlanReply:
         count = 0
 
         def on_step(step: PlanStep) -> None:
@@ -43,15 +40,14 @@ def handler(planner: Planner):
     return handle
 
 
-def build_service(
-    bus: BusConfig, cfg: PlannerConfig, instance: str | None = None, planner: Planner | None = None
-) -> tuple[Service, Planner]:
-    """Load the model (TapaError bad_model if it cannot), warm the prompt prefix, declare the queryable."""
-    planner = planner or Planner(cfg)
+def build(service: Service, config: PlannerConfig) -> None:
+    """``run``'s build: load the model (TapaError bad_model if it cannot) and serve it."""
+    serve_planner(service, Planner(config), config)
+
+
+def serve_planner(service: Service, planner: Planner, config: PlannerConfig) -> None:
+    """Warm ``planner``'s prompt prefix and serve ``keys.PLANNER_PLAN`` with it on ``service``."""
     log.info("planner: prompt prefix of %d tokens evaluated in %.2f s", len(planner.prefix_tokens), planner.warm())
-    service = Service(SERVICE, bus, instance)
     # One decoding at a time per model instance; queue_size more may wait, the next gets `busy`.
-    service.queryable(
-        keys.PLANNER_PLAN, PlanRequest, handler(planner), workers=1, queue_size=cfg.queue_size, streaming=True
-    )
-    return service, planner
+    service.serve(keys.PLANNER_PLAN, handler(planner), workers=1, queue_size=config.queue_size)
+    log.info("planner: serving %s with %s", keys.PLANNER_PLAN.key(), planner.model_id)

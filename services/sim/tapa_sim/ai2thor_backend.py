@@ -17,17 +17,17 @@ from typing import Any
 import numpy as np
 
 from tapa_shared.errors import ErrorCode, TapaError
+from tapa_shared.schemas import Camera, Pose
 
-from .backends import Start
-from .config import SimSettings
-from .geometry import Navigation, plan_data
+from .config import SimConfig
+from .frames import Frame, View, check_grid, check_pose, check_view
+from .geometry import Navigation, plan_data, room_of
 from .metadata import SceneData, SceneObject, catalog, object_from_ai2thor
-from .simulator import Frame, check_grid, check_number, check_size
 
 ControllerFactory = Callable[..., Any]
 
 
-def default_factory(executable: str | None, platform: str | None) -> ControllerFactory:
+def default_factory(executable: str, platform: str) -> ControllerFactory:
     """``ai2thor.controller.Controller`` with a local build and/or platform if given."""
 
     def make(**init: Any) -> Any:
@@ -51,41 +51,19 @@ def default_factory(executable: str | None, platform: str | None) -> ControllerF
 class Ai2thorBackend:
     name = "ai2thor"
 
-    def __init__(
-        self,
-        settings: SimSettings = SimSettings(),
-        executable: str | None = None,
-        platform: str | None = None,
-        factory: ControllerFactory | None = None,
-    ):
-        self.settings = settings
-        self.catalog = catalog(settings.cache_dir)
-        self._factory = factory or default_factory(executable, platform)
+    def __init__(self, config: SimConfig | None = None, factory: ControllerFactory | None = None):
+        """``factory`` makes the controller (default: ai2thor's, with ``config``'s build and platform)."""
+        self.config = config or SimConfig()
+        self.catalog = catalog(self.config.cache_dir)
+        self._factory = factory or default_factory(self.config.ai2thor_executable, self.config.ai2thor_platform)
         self._controller: Any = None
         self._params: dict[str, Any] = {}
         self._lock = threading.Lock()  # one Unity process, one request at a time
-        self._start: Start | None = None
-
-    # --- from the metadata -------------------------------------------------------------
-
-    def scenes(self) -> list[tuple[str, str]]:
-        return [(name, data.room) for name, data in self.catalog.scenes.items()]
-
-    def room(self, scene: str) -> str:
-        data = self.catalog.get(scene) if isinstance(scene, str) else None
-        if data is None:
-            msg = f"unknown scene {scene!r}: not an iTHOR floor plan"
-            raise TapaError(ErrorCode.UNKNOWN_SCENE, msg, {"scene": str(scene)})
-        return data.room
-
-    def vocabulary(self) -> dict[str, list[str]]:
-        return self.catalog.vocabulary()
-
-    # --- from AI2-THOR -----------------------------------------------------------------
+        self._start: Pose | None = None
 
     def _ensure(self, scene: str, **params: Any) -> Any:
         """The last event with ``scene`` loaded and ``params`` in force (caller holds the lock)."""
-        self.room(scene)
+        self.catalog.require(scene)
         wanted = {**self._params, **params, "scene": scene}
         if self._controller is None:
             init = {
@@ -94,7 +72,7 @@ class Ai2thorBackend:
                 "height": 300,
                 "fieldOfView": 90.0,
                 **wanted,
-                "visibilityDistance": self.settings.visibility_distance,
+                "visibilityDistance": self.config.visibility_distance,
                 "renderDepthImage": True,
                 "renderInstanceSegmentation": True,
             }
@@ -114,12 +92,15 @@ class Ai2thorBackend:
         else:
             return self._controller.last_event
         agent = event.metadata["agent"]
-        self._start = Start(
-            agent["position"]["x"], agent["position"]["z"], agent["rotation"]["y"], agent["cameraHorizon"]
+        self._start = Pose(
+            x=agent["position"]["x"],
+            z=agent["position"]["z"],
+            rotation=agent["rotation"]["y"],
+            horizon=agent["cameraHorizon"],
         )
         return event
 
-    def reachable(self, scene: str, grid: float) -> tuple[list[tuple[float, float]], Start]:
+    def reachable(self, scene: str, grid: float) -> tuple[list[tuple[float, float]], Pose]:
         grid = check_grid(grid)
         with self._lock:
             self._ensure(scene, gridSize=grid)
@@ -129,28 +110,30 @@ class Ai2thorBackend:
             positions = sorted((float(p["x"]), float(p["z"])) for p in event.metadata["actionReturn"] or [])
             return positions, self._start  # type: ignore[return-value]
 
-    def frame(self, scene: str, x: float, z: float, rotation: float, horizon: float, width: int, height: int,
-              fov: float) -> Frame:  # fmt: skip
-        width, height, fov = check_size(width, height, fov, self.settings)
-        x, z = check_number(x, "x"), check_number(z, "z")
-        rotation, horizon = check_number(rotation, "rotation"), check_number(horizon, "horizon")
+    def frame(self, scene: str, pose: Pose, view: View) -> Frame:
+        floor_y = room_of(self.catalog.require(scene)).floor_y
+        view = check_view(view, self.config.max_pixels)
+        pose = check_pose(pose)
         with self._lock:
-            event = self._ensure(scene, width=width, height=height, fieldOfView=fov)
+            event = self._ensure(scene, width=view.width, height=view.height, fieldOfView=view.fov)
             y = event.metadata["agent"]["position"]["y"]
             event = self._controller.step(
                 action="Teleport",
-                position={"x": x, "y": y, "z": z},
-                rotation={"x": 0.0, "y": rotation, "z": 0.0},
-                horizon=horizon,
+                position={"x": pose.x, "y": y, "z": pose.z},
+                rotation={"x": 0.0, "y": pose.rotation, "z": 0.0},
+                horizon=pose.horizon,
                 standing=True,
             )
             if not event.metadata["lastActionSuccess"]:
                 raise TapaError(
                     ErrorCode.UNREACHABLE,
-                    f"AI2-THOR refused the pose ({x:g}, {z:g}) in {scene}: {event.metadata['errorMessage']}",
-                    {"x": x, "z": z},
+                    f"AI2-THOR refused the pose ({pose.x:g}, {pose.z:g}) in {scene}: {event.metadata['errorMessage']}",
+                    {"x": pose.x, "z": pose.z},
                 )
-            return frame_of_event(event)
+            # AI2-THOR places its camera itself (camera_height is the built-in renderer's): report its
+            # height above the floor surface as the built-in backend measures it (the Floor's top).
+            camera = Camera(height=event.metadata["cameraPosition"]["y"] - floor_y, fov=view.fov)
+            return frame_of_event(event, camera)
 
     def truth(self, scene: str) -> list[SceneObject]:
         with self._lock:
@@ -158,8 +141,8 @@ class Ai2thorBackend:
             return [object_from_ai2thor(o) for o in event.metadata["objects"]]
 
     def plan(self, scene: str) -> dict:
-        data = SceneData(name=scene, room=self.room(scene), objects=tuple(self.truth(scene)))
-        return plan_data(Navigation(data, self.settings.rules))
+        data = SceneData(name=scene, room=self.catalog.require(scene).room, objects=tuple(self.truth(scene)))
+        return plan_data(Navigation(data, self.config))
 
     def close(self) -> None:
         with self._lock:
@@ -168,8 +151,8 @@ class Ai2thorBackend:
                 self._controller = None
 
 
-def frame_of_event(event: Any) -> Frame:
-    """A ``Frame`` from an ``ai2thor.server.Event`` (instance masks -> object index per pixel)."""
+def frame_of_event(event: Any, camera: Camera) -> Frame:
+    """A ``Frame`` from an ``ai2thor.server.Event`` taken with ``camera`` (instance masks -> object index per pixel)."""
     objects = event.metadata["objects"]
     index = {o["objectId"]: i for i, o in enumerate(objects)}
     rgb = np.ascontiguousarray(event.frame, dtype=np.uint8)
@@ -187,4 +170,5 @@ def frame_of_event(event: Any) -> Frame:
         ids=ids,
         instances={int(i): objects[i]["objectId"] for i in present if i >= 0},
         visible=[o["objectId"] for o in objects if o.get("visible")],
+        camera=camera,
     )

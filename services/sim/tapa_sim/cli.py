@@ -2,21 +2,24 @@
 
 from __future__ import annotations
 
+import contextlib
 import json
-import logging
 import sys
+from collections.abc import Iterator
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import click
+import msgspec
 
-from tapa_shared.bus import setup_logging
-from tapa_shared.cli import fail, load_config
-from tapa_shared.config import BusConfig
+from tapa_shared.cli import fail, load_config, run, service_options
 from tapa_shared.errors import TapaError
+from tapa_shared.schemas import Pose
 
 from .config import SimConfig
 
-log = logging.getLogger("tapa.sim")
+if TYPE_CHECKING:
+    from .backends import Backend
 
 
 def _config_option(f):
@@ -31,25 +34,27 @@ def main() -> None:
 
 
 @main.command()
-@_config_option
-@click.option("--id", "instance", help="Instance id in the liveliness key tapa/alive/sim/<id> (default host-pid).")
-@click.option("-v", "--verbose", is_flag=True, help="Debug logging.")
-def serve(config_path: str | None, instance: str | None, verbose: bool) -> None:
+@service_options
+def serve(**options) -> None:
     """Serve scenes, vocabulary, reachable positions, frames, ground truth and maps on the bus."""
-    from .service import build_service
+    from .service import build  # the renderer loads for the commands that render, never for `scenes`
 
-    setup_logging(verbose)
-    cfg = load_config(SimConfig, "sim", config_path)
-    bus = load_config(BusConfig, "bus", config_path)
+    run("sim", SimConfig, build, **options)
+
+
+@contextlib.contextmanager
+def _backend(config_path: str | None) -> Iterator[Backend]:
+    """The backend ``[sim]`` names, closed afterwards; its errors exit 1 with a sentence."""
+    from .backends import make_backend
+
     try:
-        service, backend = build_service(bus, cfg, instance)
-    except TapaError as exc:
-        fail(exc)
+        backend = make_backend(load_config(SimConfig, "sim", config_path))
     except ValueError as exc:
         raise click.UsageError(str(exc)) from None
-    log.info("sim: backend %s, %d scenes, LRU of %d", backend.name, len(backend.scenes()), cfg.lru_size)
     try:
-        service.run()
+        yield backend
+    except TapaError as exc:
+        fail(exc)
     finally:
         backend.close()
 
@@ -62,7 +67,7 @@ def scenes(config_path: str | None, as_json: bool) -> None:
     from .metadata import catalog
 
     cfg = load_config(SimConfig, "sim", config_path)
-    rows = [{"scene": s.name, "room": s.room} for s in catalog(cfg.cache_dir or None).scenes.values()]
+    rows = [{"scene": s.name, "room": s.room} for s in catalog(cfg.cache_dir).scenes.values()]
     if as_json:
         click.echo(json.dumps(rows))
     else:
@@ -95,19 +100,12 @@ def map_(
     scene: str, config_path: str | None, grid: float, no_reachable: bool, poses_path: str | None, size: int, output: str
 ) -> None:
     """Draw the top-down plan of SCENE: objects labelled, reachable points, optional poses."""
-    from .backends import BuiltinBackend
     from .drawing import draw_map
 
-    cfg = load_config(SimConfig, "sim", config_path)
     poses = _load_poses(poses_path)
-    backend = BuiltinBackend(cfg.settings(), lru_size=1)
-    try:
+    with _backend(config_path) as backend:
         reachable = [] if no_reachable else backend.reachable(scene, grid)[0]
         png = draw_map(**backend.plan(scene), reachable=reachable, poses=poses, size_px=size)
-    except TapaError as exc:
-        fail(exc)
-    finally:
-        backend.close()
     Path(output).write_bytes(png)
     click.echo(f"wrote {output} ({len(reachable)} reachable points, {len(poses)} poses)", err=True)
 
@@ -138,24 +136,16 @@ def render(
     as_json: bool,
 ) -> None:
     """Render the view of SCENE from a pose into a PNG (the visible objects go to stdout)."""
-    from .backends import BuiltinBackend
     from .drawing import png_bytes
+    from .frames import View
 
-    cfg = load_config(SimConfig, "sim", config_path)
-    backend = BuiltinBackend(cfg.settings(), lru_size=1)
-    try:
+    with _backend(config_path) as backend:
         start = backend.reachable(scene, 0.25)[1]
-        x = start.x if x is None else x
-        z = start.z if z is None else z
-        frame = backend.frame(scene, x, z, rotation, horizon, width, height, fov)
-    except TapaError as exc:
-        fail(exc)
-    finally:
-        backend.close()
+        pose = Pose(x=start.x if x is None else x, z=start.z if z is None else z, rotation=rotation, horizon=horizon)
+        frame = backend.frame(scene, pose, View(width, height, fov))
     Path(output).write_bytes(png_bytes(frame.rgb))
-    pose = {"x": x, "z": z, "rotation": rotation, "horizon": horizon}
     if as_json:
-        click.echo(json.dumps({"scene": scene, "pose": pose, "visible": frame.visible}))
+        click.echo(json.dumps({"scene": scene, "pose": msgspec.structs.asdict(pose), "visible": frame.visible}))
     else:
         click.echo(f"wrote {output}; visible: {', '.join(frame.visible) or '(nothing)'}", err=True)
 

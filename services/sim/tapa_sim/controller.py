@@ -26,12 +26,14 @@ from typing import Any
 import numpy as np
 
 from tapa_shared.errors import TapaError
+from tapa_shared.schemas import Pose
 
-from .config import SimSettings
+from .config import SimConfig
 from .drawing import type_colour
+from .frames import Frame, View, check_grid, check_number, check_view
 from .geometry import RES
 from .metadata import SceneObject, catalog
-from .simulator import Frame, LoadedScene, check_grid, check_number, check_size
+from .simulator import LoadedScene
 
 # AI2-THOR initialisation parameters this controller understands, with their defaults.
 INIT_DEFAULTS: dict[str, Any] = {
@@ -151,8 +153,9 @@ class ActionError(Exception):
 
 
 class Controller:
-    def __init__(self, scene: str = "FloorPlan1", settings: SimSettings | None = None, **init_params: Any):
-        self._settings = settings or SimSettings()
+    def __init__(self, scene: str = "FloorPlan1", settings: SimConfig | None = None, **init_params: Any):
+        """AI2-THOR's initialisation parameters; ``settings`` (not AI2-THOR's) is the simulator's config."""
+        self._settings = settings or SimConfig()
         self._params = dict(INIT_DEFAULTS)
         self._loaded: LoadedScene | None = None
         self.last_event: Event | None = None
@@ -167,24 +170,28 @@ class Controller:
             raise ValueError(f"unsupported initialization parameter(s): {', '.join(sorted(unknown))}")
         params = {**self._params, **{k: v for k, v in init_params.items() if k in INIT_DEFAULTS}}
         try:
-            check_size(params["width"], params["height"], params["fieldOfView"], self._settings)
+            view = check_view(View(params["width"], params["height"], params["fieldOfView"]), self._settings.max_pixels)
             check_grid(params["gridSize"])
             for name in ("visibilityDistance", "rotateStepDegrees", "maxUpwardLookAngle", "maxDownwardLookAngle"):
                 check_number(params[name], name)
         except TapaError as exc:
             raise ValueError(exc.message) from None
         name = scene if scene is not None else self._loaded.name if self._loaded else None
-        data = catalog(self._settings.cache_dir).get(name) if isinstance(name, str) else None
-        if data is None:
-            raise ValueError(f"Scene {name!r} not contained in build (iTHOR FloorPlan1-30, 201-230, 301-330, 401-430)")
+        try:
+            data = catalog(self._settings.cache_dir).require(name)
+        except TapaError:
+            raise ValueError(
+                f"Scene {name!r} not contained in build (iTHOR FloorPlan1-30, 201-230, 301-330, 401-430)"
+            ) from None
         self._params = params
+        self._view = view
         settings = dataclasses.replace(self._settings, visibility_distance=float(params["visibilityDistance"]))
-        if self._loaded is None or self._loaded.name != data.name or self._loaded.settings != settings:
+        if self._loaded is None or self._loaded.name != data.name or self._loaded.config != settings:
             if self._loaded is not None:
                 self._loaded.close()
             self._loaded = LoadedScene(data, settings)
         sx, sz = self._loaded.nav.start
-        self._pose = [sx, sz, 0.0, 0.0]  # x, z, yaw, horizon
+        self._pose = Pose(x=sx, z=sz)
         return self._event("Initialize", True, "", None)
 
     def stop(self) -> None:
@@ -230,42 +237,47 @@ class Controller:
             if not isinstance(position, dict) or "x" not in position or "z" not in position:
                 raise ActionError("position must be a dict with x, y, z")
             x, z = position["x"], position["z"]
-        cur_x, cur_z, yaw, hor = self._pose
-        x = cur_x if x is None else x
-        z = cur_z if z is None else z
-        if rotation is not None:
-            yaw = check_number(rotation.get("y") if isinstance(rotation, dict) else rotation, "rotation")
-        if horizon is not None:
-            hor = check_number(horizon, "horizon")
         if standing is not True:
             raise ActionError("only the standing agent is simulated (standing=True)")
-        x, z, hor = self._loaded.check_pose(x, z, hor)
-        self._pose = [x, z, yaw % 360.0, hor]
+        now = self._pose
+        yaw = now.rotation
+        if rotation is not None:
+            yaw = rotation.get("y") if isinstance(rotation, dict) else rotation
+        pose = self._loaded.check_pose(
+            Pose(
+                x=now.x if x is None else x,
+                z=now.z if z is None else z,
+                rotation=yaw,
+                horizon=now.horizon if horizon is None else horizon,
+            )
+        )
+        pose.rotation %= 360.0
+        self._pose = pose
 
     def _teleport_full(self, position, rotation, horizon, standing=True) -> None:
         self._teleport(position=position, rotation=rotation, horizon=horizon, standing=standing)
 
     def _rotate(self, sign: float, degrees=None) -> None:
         d = check_number(self._params["rotateStepDegrees"] if degrees is None else degrees, "degrees")
-        self._pose[2] = (self._pose[2] + sign * d) % 360.0
+        self._pose.rotation = (self._pose.rotation + sign * d) % 360.0
 
     def _look(self, sign: float, degrees=30.0) -> None:
-        new = self._pose[3] + sign * check_number(degrees, "degrees")
+        new = self._pose.horizon + sign * check_number(degrees, "degrees")
         up, down = self._params["maxUpwardLookAngle"], self._params["maxDownwardLookAngle"]
         if not -up - 1e-6 <= new <= down + 1e-6:
             raise ActionError(f"can't look beyond {up:g} degrees up or {down:g} degrees down (horizon {new:g})")
-        self._pose[3] = new
+        self._pose.horizon = new
 
     def _move(self, angle: float, moveMagnitude=None) -> None:  # noqa: N803 - AI2-THOR's name
         dist = check_number(self._params["gridSize"] if moveMagnitude is None else moveMagnitude, "moveMagnitude")
-        x, z, yaw, _ = self._pose
-        heading = math.radians(yaw + angle)
+        x, z = self._pose.x, self._pose.z
+        heading = math.radians(self._pose.rotation + angle)
         tx, tz = x + dist * math.sin(heading), z + dist * math.cos(heading)
         steps = max(1, math.ceil(abs(dist) / RES))
         for k in range(1, steps + 1):  # the whole path must be free, not only the end
             if not self._loaded.nav.standable(x + (tx - x) * k / steps, z + (tz - z) * k / steps):
                 raise ActionError(f"{self._loaded.name}: blocked moving {dist:g} m from ({x:g}, {z:g})")
-        self._pose[0], self._pose[1] = round(tx, 4), round(tz, 4)
+        self._pose.x, self._pose.z = round(tx, 4), round(tz, 4)
 
     def _reachable(self) -> list[dict[str, float]]:
         nav = self._loaded.nav
@@ -291,11 +303,9 @@ class Controller:
     # --- events ----------------------------------------------------------------------
 
     def _event(self, action: str, success: bool, error: str, result: Any) -> Event:
-        loaded = self._loaded
-        x, z, yaw, hor = self._pose
-        w, h, fov = int(self._params["width"]), int(self._params["height"]), float(self._params["fieldOfView"])
-        frame = loaded.render(x, z, yaw, hor, w, h, fov)
-        eye = (x, loaded.nav.room.floor_y + loaded.settings.camera_height, z)
+        loaded, pose, view = self._loaded, self._pose, self._view
+        frame = loaded.render(pose, view)
+        eye = (pose.x, loaded.eye_y, pose.z)
         visible = set(frame.visible)
         objects = [
             _object_metadata(o, o.object_id in visible, round(math.dist(eye, o.center), 4)) for o in loaded.data.objects
@@ -308,17 +318,17 @@ class Controller:
             "actionReturn": result,
             "agent": {
                 "name": "agent",
-                "position": _vec(x, loaded.nav.agent_y, z),
-                "rotation": _vec(0.0, yaw, 0.0),
-                "cameraHorizon": hor,
+                "position": _vec(pose.x, loaded.nav.agent_y, pose.z),
+                "rotation": _vec(0.0, pose.rotation, 0.0),
+                "cameraHorizon": pose.horizon,
                 "isStanding": True,
                 "inHighFrictionArea": False,
             },
             "cameraPosition": _vec(*eye),
             "objects": objects,
-            "fov": fov,
-            "screenWidth": w,
-            "screenHeight": h,
+            "fov": view.fov,
+            "screenWidth": view.width,
+            "screenHeight": view.height,
         }
         self.last_event = Event(metadata, frame, loaded.data.objects)
         return self.last_event

@@ -34,6 +34,7 @@ from scipy import ndimage
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 
+from .config import SimConfig
 from .metadata import STRUCTURAL_TYPES, SceneData, SceneObject
 
 RES = 0.05  # free-floor raster resolution in metres
@@ -48,12 +49,6 @@ MIN_SURFACE_COVER = 0.6  # below this share of its box covered by supports, a su
 
 Vec3 = tuple[float, float, float]
 Box = tuple[Vec3, Vec3]  # (min corner, max corner)
-
-
-@dataclass(frozen=True)
-class NavRules:
-    agent_radius: float = 0.2
-    block_height: float = 1.5
 
 
 @dataclass(frozen=True)
@@ -148,23 +143,25 @@ def object_shapes(scene: SceneData) -> list[tuple[Box, ...]]:
     return shapes
 
 
-def blocks_floor(obj: SceneObject, shape: tuple[Box, ...], room: Room, rules: NavRules) -> bool:
+def blocks_floor(obj: SceneObject, shape: tuple[Box, ...], room: Room, block_height: float) -> bool:
     return (
         not obj.pickupable
         and obj.object_type not in STRUCTURAL_TYPES | WALL_TYPES
-        and any(lo[1] < room.floor_y + rules.block_height and hi[1] > room.floor_y for lo, hi in shape)
+        and any(lo[1] < room.floor_y + block_height and hi[1] > room.floor_y for lo, hi in shape)
     )
 
 
 class Navigation:
     """Free floor raster, the start, reachable lattices (cached per grid size)."""
 
-    def __init__(self, scene: SceneData, rules: NavRules = NavRules()):
+    def __init__(self, scene: SceneData, config: SimConfig | None = None):
+        """``config`` gives the agent radius and block height (default: ``SimConfig``'s)."""
+        config = config or SimConfig()
         self.scene = scene
-        self.rules = rules
+        self.block_height = config.block_height
         self.room = room = room_of(scene)
         self.shapes = object_shapes(scene)
-        r = rules.agent_radius
+        r = config.agent_radius
         # Raster cell (i, j) has its centre at x = (j0 + j) * RES, z = (i0 + i) * RES.
         self.j0 = math.ceil(room.min_x / RES)
         self.i0 = math.ceil(room.min_z / RES)
@@ -176,7 +173,7 @@ class Navigation:
         free[:, (xs < room.min_x + r) | (xs > room.max_x - r)] = False
         free[(zs < room.min_z + r) | (zs > room.max_z - r), :] = False
         for obj, shape in zip(scene.objects, self.shapes, strict=True):
-            if blocks_floor(obj, shape, room, rules):
+            if blocks_floor(obj, shape, room, self.block_height):
                 for (bx0, _, bz0), (bx1, _, bz1) in shape:
                     ja, jb = np.searchsorted(xs, [bx0 - r, bx1 + r])
                     ia, ib = np.searchsorted(zs, [bz0 - r, bz1 + r])
@@ -270,7 +267,7 @@ def plan_data(nav: Navigation) -> dict:
                 "type": o.object_type,
                 "min": (lo[0], lo[2]),
                 "max": (hi[0], hi[2]),
-                "blocks": blocks_floor(o, shape, room, nav.rules),
+                "blocks": blocks_floor(o, shape, room, nav.block_height),
             }
             for o, shape in zip(nav.scene.objects, nav.shapes, strict=True)
             for lo, hi in shape

@@ -1,8 +1,7 @@
 """The 120 iTHOR floor plans, from the object metadata that the ``procthor`` wheel ships.
 
 ``databases/ai2thor-object-metadata.json`` holds AI2-THOR's ``metadata['objects']`` of every
-iTHOR scene: keys ``kitchens``, ``living_rooms``, ``bedrooms``, ``bathrooms``, list index ``i``
-is ``FloorPlan(base + i + 1)`` with base 0, 200, 300, 400. The file is read with
+iTHOR scene, laid out as ``tapa_shared.ithor.ROOMS`` says. The file is read with
 ``importlib.resources`` (procthor's modules are never imported: they pull heavy dependencies).
 
 The JSON (43 MB) is converted once into a compact msgpack cache of the fields the simulator
@@ -21,19 +20,13 @@ from typing import Any
 
 import msgspec
 
+from tapa_shared.errors import ErrorCode, TapaError
+from tapa_shared.ithor import ROOM_TYPES, ROOMS, scene_name
+
 log = logging.getLogger("tapa.sim.metadata")
 
 CACHE_FORMAT = 1
 ENV_CACHE_DIR = "TAPA_SIM_CACHE_DIR"
-
-# (metadata key, room type, first floor plan number - 1)
-ROOM_GROUPS = (
-    ("kitchens", "Kitchen", 0),
-    ("living_rooms", "LivingRoom", 200),
-    ("bedrooms", "Bedroom", 300),
-    ("bathrooms", "Bathroom", 400),
-)
-ROOM_TYPES = tuple(room for _, room, _ in ROOM_GROUPS)
 
 # Types the simulator draws as room geometry rather than as objects (left out of the vocabulary).
 STRUCTURAL_TYPES = frozenset({"Floor"})
@@ -127,17 +120,15 @@ def default_cache_dir() -> Path:
 
 def _read_source(path: Path) -> list[SceneData]:
     raw = msgspec.json.decode(path.read_bytes())
-    scenes = []
-    for key, room, base in ROOM_GROUPS:
-        for i, objects in enumerate(raw[key]):
-            scenes.append(
-                SceneData(
-                    name=f"FloorPlan{base + i + 1}",
-                    room=room,
-                    objects=tuple(object_from_ai2thor(o) for o in objects),
-                )
-            )
-    return scenes
+    return [
+        SceneData(
+            name=scene_name(group, local),
+            room=group.room,
+            objects=tuple(object_from_ai2thor(o) for o in objects),
+        )
+        for group in ROOMS
+        for local, objects in enumerate(raw[group.metadata_key], start=1)
+    ]
 
 
 def _write_atomic(path: Path, data: bytes) -> None:
@@ -178,11 +169,19 @@ class Catalog:
     def __init__(self, scenes: list[SceneData]):
         self.scenes = {s.name: s for s in scenes}
 
-    def names(self) -> list[str]:
-        return list(self.scenes)
-
     def get(self, name: str) -> SceneData | None:
         return self.scenes.get(name)
+
+    def require(self, name: str) -> SceneData:
+        """The scene called ``name``; ``unknown_scene`` for anything else."""
+        data = self.scenes.get(name) if isinstance(name, str) else None
+        if data is None:
+            raise TapaError(
+                ErrorCode.UNKNOWN_SCENE,
+                f"unknown scene {name!r}: use one of the iTHOR floor plans FloorPlan1-30, 201-230, 301-330, 401-430",
+                {"scene": str(name)},
+            )
+        return data
 
     def vocabulary(self) -> dict[str, list[str]]:
         """Per room type, the sorted AI2-THOR object types of its 30 scenes (without structural types)."""
@@ -193,5 +192,6 @@ class Catalog:
 
 
 @functools.cache
-def catalog(cache_dir: str | None = None) -> Catalog:
+def catalog(cache_dir: str = "") -> Catalog:
+    """The catalog of ``cache_dir`` (empty: the default cache), loaded once per process."""
     return Catalog(load_scenes(cache_dir))

@@ -18,7 +18,10 @@ from dataclasses import dataclass
 import numpy as np
 import pybullet as p
 
+from tapa_shared.schemas import Pose
+
 from .drawing import type_colour
+from .frames import View
 from .geometry import Navigation
 
 NEAR, FAR = 0.05, 30.0
@@ -29,20 +32,8 @@ CEILING_RGB = (0.95, 0.95, 0.95)
 LIGHT_DIRECTION = (0.4, -0.3, 1.0)  # pybullet axes: mostly from above, a little from the side
 
 
-@dataclass(frozen=True)
-class Camera:
-    x: float
-    z: float
-    rotation: float  # yaw, degrees: 0 looks along +z, 90 along +x (AI2-THOR)
-    horizon: float  # pitch, degrees, positive looks down (AI2-THOR)
-    height: float  # eye height above the floor
-    width: int
-    height_px: int
-    fov: float  # vertical field of view, degrees (AI2-THOR's fieldOfView)
-
-
 @dataclass
-class View:
+class Raster:
     rgb: np.ndarray  # H×W×3 uint8
     depth: np.ndarray  # H×W float32 metres (view-axis depth)
     ids: np.ndarray  # H×W int32 object index, -1 for none
@@ -105,28 +96,30 @@ class SceneRenderer:
         )
         return p.createMultiBody(baseVisualShapeIndex=shape, basePosition=_to_pb(*centre), physicsClientId=self.client)
 
-    def render(self, cam: Camera) -> View:
-        yaw, pitch = math.radians(cam.rotation), math.radians(cam.horizon)
-        eye = _to_pb(cam.x, self.nav.room.floor_y + cam.height, cam.z)
+    def render(self, pose: Pose, view: View, eye_y: float) -> Raster:
+        """The picture from ``pose`` with the eye at height ``eye_y`` (yaw 0 looks along +z, 90 along +x)."""
+        yaw, pitch = math.radians(pose.rotation), math.radians(pose.horizon)
+        eye = _to_pb(pose.x, eye_y, pose.z)
         forward = _to_pb(math.sin(yaw) * math.cos(pitch), -math.sin(pitch), math.cos(yaw) * math.cos(pitch))
         up = _to_pb(math.sin(yaw) * math.sin(pitch), math.cos(pitch), math.cos(yaw) * math.sin(pitch))
-        view = p.computeViewMatrix(eye, [e + f for e, f in zip(eye, forward, strict=True)], up)
-        proj = p.computeProjectionMatrixFOV(cam.fov, cam.width / cam.height_px, NEAR, FAR)
+        matrix = p.computeViewMatrix(eye, [e + f for e, f in zip(eye, forward, strict=True)], up)
+        proj = p.computeProjectionMatrixFOV(view.fov, view.width / view.height, NEAR, FAR)
         _, _, rgba, depth_buf, seg = p.getCameraImage(
-            cam.width,
-            cam.height_px,
-            view,
+            view.width,
+            view.height,
+            matrix,
             proj,
             renderer=p.ER_TINY_RENDERER,
             shadow=0,
             lightDirection=list(LIGHT_DIRECTION),
             physicsClientId=self.client,
         )
-        rgba = np.asarray(rgba, dtype=np.uint8).reshape(cam.height_px, cam.width, 4)
-        depth_buf = np.asarray(depth_buf, dtype=np.float32).reshape(cam.height_px, cam.width)
-        seg = np.asarray(seg, dtype=np.int32).reshape(cam.height_px, cam.width)
+        shape = (view.height, view.width)
+        rgba = np.asarray(rgba, dtype=np.uint8).reshape(*shape, 4)
+        depth_buf = np.asarray(depth_buf, dtype=np.float32).reshape(shape)
+        seg = np.asarray(seg, dtype=np.int32).reshape(shape)
         depth = (FAR * NEAR / (FAR - (FAR - NEAR) * depth_buf)).astype(np.float32)
-        return View(rgb=np.ascontiguousarray(rgba[:, :, :3]), depth=depth, ids=self._lut[seg + 1])
+        return Raster(rgb=np.ascontiguousarray(rgba[:, :, :3]), depth=depth, ids=self._lut[seg + 1])
 
     def close(self) -> None:
         if self.client is not None and p.isConnected(self.client):

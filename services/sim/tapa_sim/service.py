@@ -1,17 +1,9 @@
-"""``tapa-sim serve``: the simulator on the Zenoh bus.
+"""``tapa-sim serve``: the simulator's six endpoints (``tapa_shared.keys.SIM_*``) over one backend.
 
-| key                         | request -> reply                        |
-|-----------------------------|-----------------------------------------|
-| tapa/sim/scenes             | ScenesRequest -> ScenesReply            |
-| tapa/sim/vocabulary         | VocabularyRequest -> VocabularyReply    |
-| tapa/sim/<scene>/reachable  | ReachableRequest -> ReachableReply      |
-| tapa/sim/<scene>/frame      | FrameRequest -> FrameReply              |
-| tapa/sim/<scene>/truth      | TruthRequest -> TruthReply (evaluation) |
-| tapa/sim/<scene>/map        | MapRequest -> MapReply (PNG)            |
-
-The scene is taken from the key. Frames: ``encoding`` applies to RGB; depth (float32 metres)
-and the mask (int32 object index, -1 none) always travel raw, since PNG/JPEG would lose them.
-Large raw payloads go through Zenoh's shared memory when client and service share a host
+The key space and the message types are declared in ``tapa_shared/keys.py``; the scene is a part
+of the key (``scene=`` for the handlers). Frames: ``encoding`` applies to RGB; depth (float32
+metres) and the mask (int32 object index, -1 none) always travel raw, since PNG/JPEG would lose
+them. Large raw payloads go through Zenoh's shared memory when client and service share a host
 (Zenoh 1.10 does that by itself for payloads over a few kB).
 """
 
@@ -19,13 +11,13 @@ from __future__ import annotations
 
 import io
 import logging
+from collections.abc import Callable
 
 import msgspec
 from PIL import Image as PILImage
 
 from tapa_shared import keys
 from tapa_shared.bus import Service
-from tapa_shared.config import BusConfig
 from tapa_shared.images import to_image
 from tapa_shared.schemas import (
     FrameReply,
@@ -34,7 +26,6 @@ from tapa_shared.schemas import (
     MapReply,
     MapRequest,
     ObjectInfo,
-    Pose,
     ReachableReply,
     ReachableRequest,
     SceneInfo,
@@ -49,6 +40,7 @@ from tapa_shared.schemas import (
 from .backends import Backend, make_backend
 from .config import SimConfig
 from .drawing import draw_map
+from .frames import View
 from .metadata import SceneObject
 
 log = logging.getLogger("tapa.sim")
@@ -70,60 +62,59 @@ def object_info(obj: SceneObject) -> ObjectInfo:
 
 
 class SimHandlers:
-    """Request handlers over one backend (each takes the request and the concrete key)."""
+    """The endpoints' handlers over one backend: each takes the request and the key's ``scene``."""
 
     def __init__(self, backend: Backend, config: SimConfig):
         self.backend = backend
         self.config = config
 
-    def scenes(self, req: ScenesRequest, key: str) -> ScenesReply:
-        return ScenesReply(scenes=[SceneInfo(scene=s, room=r) for s, r in self.backend.scenes()])  # type: ignore[arg-type]
+    def _room(self, scene: str) -> str:
+        return self.backend.catalog.require(scene).room
 
-    def vocabulary(self, req: VocabularyRequest, key: str) -> VocabularyReply:
-        return VocabularyReply(rooms=self.backend.vocabulary())
+    def scenes(self, request: ScenesRequest) -> ScenesReply:
+        scenes = self.backend.catalog.scenes.items()
+        return ScenesReply(scenes=[SceneInfo(scene=s, room=d.room) for s, d in scenes])  # type: ignore[arg-type]
 
-    def reachable(self, req: ReachableRequest, key: str) -> ReachableReply:
-        scene = keys.chunk(key, 2)
-        room = self.backend.room(scene)
-        positions, start = self.backend.reachable(scene, req.grid)
+    def vocabulary(self, request: VocabularyRequest) -> VocabularyReply:
+        return VocabularyReply(rooms=self.backend.catalog.vocabulary())
+
+    def reachable(self, request: ReachableRequest, scene: str) -> ReachableReply:
+        room = self._room(scene)
+        positions, start = self.backend.reachable(scene, request.grid)
         return ReachableReply(
             scene=scene,
             room=room,  # type: ignore[arg-type]
-            grid=req.grid,
+            grid=request.grid,
             positions=positions,
-            start=Pose(x=start.x, z=start.z, rotation=start.rotation, horizon=start.horizon),
+            start=start,
         )
 
-    def frame(self, req: FrameRequest, key: str) -> FrameReply:
-        scene = keys.chunk(key, 2)
-        self.backend.room(scene)  # unknown scene first, before judging the pose
-        p = req.pose
-        frame = self.backend.frame(scene, p.x, p.z, p.rotation, p.horizon, req.width, req.height, req.fov)
-        include = set(req.include)
+    def frame(self, request: FrameRequest, scene: str) -> FrameReply:
+        frame = self.backend.frame(scene, request.pose, View(request.width, request.height, request.fov))
+        include = set(request.include)
         return FrameReply(
             scene=scene,
-            pose=p,
-            rgb=to_image(frame.rgb, req.encoding, self.config.jpeg_quality) if "rgb" in include else None,
+            pose=request.pose,
+            camera=frame.camera,
+            rgb=to_image(frame.rgb, request.encoding, self.config.jpeg_quality) if "rgb" in include else None,
             depth=to_image(frame.depth, "raw") if "depth" in include else None,
             mask=to_image(frame.ids, "raw") if "mask" in include else None,
             instances=frame.instances if "mask" in include else {},
             visible=frame.visible,
         )
 
-    def truth(self, req: TruthRequest, key: str) -> TruthReply:
-        scene = keys.chunk(key, 2)
-        room = self.backend.room(scene)
-        return TruthReply(scene=scene, room=room, objects=[object_info(o) for o in self.backend.truth(scene)])  # type: ignore[arg-type]
+    def truth(self, request: TruthRequest, scene: str) -> TruthReply:
+        objects = [object_info(o) for o in self.backend.truth(scene)]
+        return TruthReply(scene=scene, room=self._room(scene), objects=objects)  # type: ignore[arg-type]
 
-    def map(self, req: MapRequest, key: str) -> MapReply:
-        scene = keys.chunk(key, 2)
-        room = self.backend.room(scene)
-        reachable = self.backend.reachable(scene, req.grid)[0] if req.grid is not None else []
+    def map(self, request: MapRequest, scene: str) -> MapReply:
+        room = self._room(scene)
+        reachable = self.backend.reachable(scene, request.grid)[0] if request.grid is not None else []
         png = draw_map(
             **self.backend.plan(scene),
             reachable=reachable,
-            poses=[msgspec.structs.asdict(p) for p in req.poses],
-            size_px=req.size,
+            poses=[msgspec.structs.asdict(p) for p in request.poses],
+            size_px=request.size,
         )
         with PILImage.open(io.BytesIO(png)) as pil:
             width, height, channels = pil.width, pil.height, len(pil.getbands())
@@ -134,16 +125,15 @@ class SimHandlers:
         )
 
 
-def build_service(bus: BusConfig, config: SimConfig, instance: str | None = None) -> tuple[Service, Backend]:
-    """The service with every queryable declared (not yet announced)."""
+def build(service: Service, config: SimConfig) -> Callable[[], None]:
+    """Make the backend and serve every SIM_* endpoint on ``service``; returns what closes the backend."""
     backend = make_backend(config)
+    log.info("sim: backend %s, %d scenes, LRU of %d", backend.name, len(backend.catalog.scenes), config.lru_size)
     handlers = SimHandlers(backend, config)
-    service = Service("sim", bus, instance)
-    limit = config.max_request_bytes
-    service.queryable(keys.SIM_SCENES, ScenesRequest, handlers.scenes, workers=1, max_bytes=limit)
-    service.queryable(keys.SIM_VOCABULARY, VocabularyRequest, handlers.vocabulary, workers=1, max_bytes=limit)
-    service.queryable(keys.SIM_REACHABLE_ANY, ReachableRequest, handlers.reachable, workers=1, max_bytes=limit)
-    service.queryable(keys.SIM_FRAME_ANY, FrameRequest, handlers.frame, workers=config.workers, max_bytes=limit)
-    service.queryable(keys.SIM_TRUTH_ANY, TruthRequest, handlers.truth, workers=1, max_bytes=limit)
-    service.queryable(keys.SIM_MAP_ANY, MapRequest, handlers.map, workers=1, max_bytes=limit)
-    return service, backend
+    service.serve(keys.SIM_SCENES, handlers.scenes)
+    service.serve(keys.SIM_VOCABULARY, handlers.vocabulary)
+    service.serve(keys.SIM_REACHABLE, handlers.reachable)
+    service.serve(keys.SIM_FRAME, handlers.frame, workers=config.workers)
+    service.serve(keys.SIM_TRUTH, handlers.truth)
+    service.serve(keys.SIM_MAP, handlers.map)
+    return backend.close

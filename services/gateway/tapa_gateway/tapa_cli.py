@@ -1,0 +1,335 @@
+"""``tapa``: one command-line entry point for people.
+
+Stack control (up/down/status), planning and exploring through the gateway over Zenoh,
+history from the gateway's database, the components' dataflow (``tapa graph``), and — where
+those parts are installed — the evaluator (``tapa eval``) and the tuning pipeline
+(``tapa data``, ``tapa tune``).
+Data goes to stdout (``--json`` for scripts), progress and diagnostics to stderr.
+Exit codes: 0 success, 1 failure reported by a service, 2 usage error.
+"""
+
+from __future__ import annotations
+
+import importlib
+import json
+import sys
+from collections.abc import Callable
+from typing import Any
+
+import click
+import msgspec
+from tqdm import tqdm
+
+from tapa_shared import bus, dataflow, keys, plans
+from tapa_shared.cli import explore_options, explore_params, load_config
+from tapa_shared.client import Client
+from tapa_shared.config import BusConfig
+from tapa_shared.endpoint import Endpoint
+from tapa_shared.errors import TapaError
+from tapa_shared.schemas import (
+    ExploreReply,
+    ExploreRequest,
+    GatewayPlanReply,
+    GatewayPlanRequest,
+    Message,
+    PlanOptions,
+    Progress,
+)
+
+from . import stack
+from .config import GatewayConfig
+from .store import Store
+
+CONTEXT = {"help_option_names": ["-h", "--help"]}
+
+
+def _bus(ctx: click.Context) -> BusConfig:
+    return load_config(BusConfig, "bus", ctx.obj.get("config"))
+
+
+def _fail(exc: TapaError) -> None:
+    click.echo(f"tapa: error [{exc.code}]: {exc.message}", err=True)
+    sys.exit(1)
+
+
+def _dump(obj) -> str:
+    return json.dumps(msgspec.to_builtins(obj), indent=2)
+
+
+class _ProgressBar:
+    """Shows a service's Progress partials as one tqdm bar per stage on stderr."""
+
+    def __init__(self, enabled: bool):
+        self.enabled = enabled
+        self.bar: tqdm | None = None
+        self.stage = ""
+
+    def __call__(self, event: Progress) -> None:
+        if not self.enabled:
+            return
+        if event.stage != self.stage or self.bar is None:
+            self.close()
+            self.stage = event.stage
+            self.bar = tqdm(total=event.total or None, desc=event.stage, file=sys.stderr, leave=False)
+        if self.bar.total != (event.total or None):
+            self.bar.total = event.total or None
+        self.bar.n = event.done
+        if event.message:
+            self.bar.set_postfix_str(event.message[:60], refresh=False)
+        self.bar.refresh()
+
+    def close(self) -> None:
+        if self.bar is not None:
+            self.bar.close()
+            self.bar = None
+
+
+def _call(ctx: click.Context, endpoint: Endpoint, message: Message, quiet: bool, timeout: float) -> Any:
+    bar = _ProgressBar(not quiet and sys.stderr.isatty() or ctx.obj.get("progress", False))
+    try:
+        session = bus.open_session(_bus(ctx), "tapa")
+    except TapaError as exc:
+        _fail(exc)
+    client = Client(session, "tapa")
+    try:
+        return client.call(endpoint, message, timeout=timeout, on_progress=bar)
+    except TapaError as exc:
+        bar.close()
+        _fail(exc)
+    finally:
+        bar.close()
+        client.close()
+        session.close()
+
+
+def _reply_options(endpoint: Endpoint, reply: str) -> Callable[[Callable], Callable]:
+    """``--seed``, ``--timeout`` and ``--json``: what the commands that call the gateway share."""
+
+    def add(f: Callable) -> Callable:
+        f = click.option("--json", "as_json", is_flag=True, help=f"Print {reply} as JSON.")(f)
+        f = click.option(
+            "--timeout", default=endpoint.timeout_s, show_default=True, help="Seconds to wait for the reply."
+        )(f)
+        return click.option(
+            "--seed", default=0, show_default=True, type=click.IntRange(0, 2**31 - 1), help="Sampling seed."
+        )(f)
+
+    return add
+
+
+@click.group(context_settings=CONTEXT)
+@click.option("--config", type=click.Path(dir_okay=False), envvar="TAPA_CONFIG", help="TOML config file for all parts.")
+@click.option("--progress/--no-progress", default=False, help="Force progress bars on stderr even when not a tty.")
+@click.pass_context
+def main(ctx: click.Context, config: str | None, progress: bool) -> None:
+    """TaPA: embodied task planning with grounded LLM plans, over Zenoh.
+
+    \b
+    tapa up                      start router + services locally (background)
+    tapa plan "I want to watch TV" --scene FloorPlan201
+    tapa plan "turn on the TV" --objects Television,RemoteControl,Sofa --json
+    tapa explore FloorPlan21 --strategy blockwise
+    tapa status | tapa history | tapa graph | tapa down
+    """
+    ctx.ensure_object(dict)
+    ctx.obj["config"] = config
+    ctx.obj["progress"] = progress
+
+
+@main.command()
+@click.option("--detectors", default=1, show_default=True, type=click.IntRange(1, 32), help="Detector replicas.")
+@click.option("--timeout", default=180.0, show_default=True, help="Seconds to wait for every service.")
+@click.option("--json", "as_json", is_flag=True, help="Print what came up as JSON.")
+@click.pass_context
+def up(ctx: click.Context, detectors: int, timeout: float, as_json: bool) -> None:
+    """Start the router and every service as local processes; return once all are alive."""
+    click.echo(
+        f"tapa: starting the stack ({detectors} detector replica(s)); log in {stack.default_run_dir()}", err=True
+    )
+    bar = tqdm(total=len(stack.SERVICES) + detectors - 1, desc="services alive", file=sys.stderr, leave=False)
+
+    def progress(done: int, total: int) -> None:
+        bar.n = done
+        bar.refresh()
+
+    try:
+        result = stack.up(_bus(ctx), detectors, timeout, progress=progress)
+    except TapaError as exc:
+        bar.close()
+        _fail(exc)
+    bar.close()
+    if as_json:
+        click.echo(json.dumps({"pid": result.pid, "log": result.log, "alive": result.alive}, indent=2))
+    else:
+        for service, ids in result.alive.items():
+            click.echo(f"{service:9s} {len(ids)} alive  {' '.join(ids)}")
+        click.echo(f"stack up (honcho pid {result.pid}); 'tapa down' stops it", err=True)
+
+
+@main.command()
+@click.option("--timeout", default=10.0, show_default=True, help="Seconds to wait before killing leftovers.")
+def down(timeout: float) -> None:
+    """Stop the local stack (SIGTERM, bounded wait, then kill)."""
+    if stack.down(timeout):
+        click.echo("tapa: stack stopped", err=True)
+    else:
+        click.echo("tapa: no stack was running", err=True)
+
+
+@main.command()
+@click.option("--json", "as_json", is_flag=True, help="Print {service: [instance ids]} as JSON.")
+@click.pass_context
+def status(ctx: click.Context, as_json: bool) -> None:
+    """List the services alive on the bus (from their liveliness tokens). Exit 1 if none."""
+    try:
+        found = stack.status(_bus(ctx))
+    except TapaError as exc:
+        _fail(exc)
+    if as_json:
+        click.echo(json.dumps(found, indent=2))
+    else:
+        for service in stack.SERVICES:
+            ids = found.get(service, [])
+            click.echo(f"{service:9s} {'up  ' if ids else 'DOWN'} {len(ids)}  {' '.join(ids)}")
+    if not found:
+        sys.exit(1)
+
+
+@main.command()
+@click.argument("instruction")
+@click.option("--scene", help="Scene to explore (e.g. FloorPlan201); its stored object list is reused.")
+@click.option("--objects", help="Comma-separated object types to plan with (no exploration).")
+@explore_options
+@click.option("--refresh", is_flag=True, help="Explore again even if the scene has a stored object list.")
+@click.option("--grammar/--no-grammar", default=True, show_default=True, help="Grounded decoding.")
+@_reply_options(keys.GATEWAY_PLAN, "the structured reply (with its steps)")
+@click.pass_context
+def plan(
+    ctx: click.Context,
+    instruction: str,
+    scene: str | None,
+    objects: str | None,
+    strategy: str,
+    refresh: bool,
+    grammar: bool,
+    seed: int,
+    timeout: float,
+    as_json: bool,
+    **exploration: Any,
+) -> None:
+    """Plan INSTRUCTION for a scene (explore -> detect -> plan) or for a given object list."""
+    if (scene is None) == (objects is None):
+        raise click.UsageError("give exactly one of --scene or --objects")
+    object_list = [o.strip() for o in objects.split(",") if o.strip()] if objects is not None else None
+    try:
+        request = GatewayPlanRequest(
+            instruction=instruction,
+            scene=scene,
+            objects=object_list,
+            strategy=strategy,
+            params=explore_params(exploration, seed),
+            options=PlanOptions(seed=seed, grammar=grammar),
+            refresh=refresh,
+        )
+    except (TypeError, msgspec.ValidationError) as exc:
+        raise click.UsageError(str(exc)) from None
+    reply: GatewayPlanReply = _call(ctx, keys.GATEWAY_PLAN, request, as_json, timeout)
+    if as_json:
+        click.echo(_dump(reply))
+        return
+    click.echo(f"Objects ({len(reply.objects)}): {', '.join(reply.objects)}")
+    click.echo(f"Plan for: {instruction}")
+    click.echo(plans.format_plan(reply.plan.steps))
+    click.echo(
+        f"({reply.plan.model}, seed {reply.plan.seed}, grammar {'on' if reply.plan.grammar else 'off'}, "
+        f"{reply.timings.get('total_s', 0.0):.1f} s)",
+        err=True,
+    )
+
+
+@main.command()
+@click.argument("scene")
+@explore_options
+@_reply_options(keys.GATEWAY_EXPLORE, "the explorer's reply")
+@click.pass_context
+def explore(
+    ctx: click.Context, scene: str, strategy: str, seed: int, timeout: float, as_json: bool, **exploration: Any
+) -> None:
+    """Explore SCENE with a strategy and print (and store) its fused object list."""
+    request = ExploreRequest(scene=scene, strategy=strategy, params=explore_params(exploration, seed))
+    reply: ExploreReply = _call(ctx, keys.GATEWAY_EXPLORE, request, as_json, timeout)
+    if as_json:
+        click.echo(_dump(reply))
+        return
+    click.echo(f"{scene} ({reply.room}), {reply.strategy}: {len(reply.poses)} standing poses, {reply.n_images} images")
+    for obj in reply.objects:
+        click.echo(f"  {obj.name:24s} views {obj.views:3d}  best score {obj.best_score:.2f}")
+
+
+@main.command()
+@click.option("--limit", default=20, show_default=True, type=click.IntRange(1, 10000))
+@click.option("--db", "db_path", help="Gateway SQLite file (default from [gateway] db_path).")
+@click.option("--json", "as_json", is_flag=True)
+@click.pass_context
+def history(ctx: click.Context, limit: int, db_path: str | None, as_json: bool) -> None:
+    """Recent plan requests from the gateway's database (newest first)."""
+    cfg = load_config(GatewayConfig, "gateway", ctx.obj.get("config"), db_path=db_path)
+    store = Store(cfg.db_path)
+    rows = store.history(limit)
+    store.close()
+    if as_json:
+        click.echo(json.dumps(rows, indent=2))
+        return
+    for row in rows:
+        steps = len(row["plan"]["plan"]["steps"]) if row.get("plan") else 0
+        click.echo(
+            f"{row['id']}  {row['status']:11s} {row['scene'] or '-':14s} {steps:2d} steps  {row['instruction'][:60]}"
+        )
+
+
+@main.command()
+@click.option("--json", "as_json", is_flag=True, help="Print {component: {serves: [...], calls: [...]}} as JSON.")
+@click.option("--png", "png_path", type=click.Path(dir_okay=False), help="Also draw the graph into this PNG file.")
+def graph(as_json: bool, png_path: str | None) -> None:
+    """The dataflow: every component, the endpoints it serves and those it calls (from tapa_shared.keys)."""
+    if png_path:
+        try:
+            dataflow.png(png_path)
+        except OSError as exc:
+            raise click.FileError(png_path, exc.strerror) from None
+        click.echo(f"tapa: drew the dataflow into {png_path}", err=True)
+    if as_json:
+        shape = {
+            c.name: {"serves": [e.name for e in c.serves], "calls": [e.name for e in c.calls]}
+            for c in keys.COMPONENTS.values()
+        }
+        click.echo(json.dumps(shape, indent=2))
+    else:
+        click.echo(dataflow.text(), nl=False)
+
+
+def _delegate(name: str, module: str, attr: str, help_text: str) -> None:
+    """Mount another installed part's click group as a subcommand, if that part is installed."""
+    try:
+        group = getattr(importlib.import_module(module), attr)
+    except (ImportError, AttributeError):
+
+        @main.command(
+            name=name,
+            help=f"{help_text} (not installed: pip install the {module.split('.')[0]} part)",
+            context_settings={"ignore_unknown_options": True},
+        )
+        @click.argument("args", nargs=-1, type=click.UNPROCESSED)
+        def missing(args: tuple[str, ...]) -> None:
+            raise click.UsageError(f"'tapa {name}' needs the {module.split('.')[0]} package installed")
+
+        return
+    main.add_command(group, name=name)
+
+
+_delegate("eval", "tapa_eval.cli", "main", "TaPA-Bench: judge plans and reproduce the paper's tables")
+_delegate("data", "tapa_train.cli", "data", "Build the planner's tuning dataset")
+_delegate("tune", "tapa_train.cli", "tune", "LoRA-tune the planner and export GGUF")
+
+if __name__ == "__main__":
+    main()

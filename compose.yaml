@@ -1,5 +1,6 @@
-# The TaPA stack in containers: `docker compose up` (scale detectors with
-# `docker compose up --scale detector=4`). Services find the router by its name.
+# The TaPA stack in containers: `docker compose up` (scale detectors and planners with
+# `docker compose up --scale detector=4 --scale planner=2`: each replica serves its own key, by
+# its container's hostname, and callers pick the least loaded). Services find the router by name.
 x-bus: &bus
   environment:
     TAPA_BUS_CONNECT: tcp/router:7447
@@ -41,6 +42,8 @@ services:
     build:
       context: .
       dockerfile: services/planner/Dockerfile
+    deploy:
+      replicas: 1  # one llama.cpp thread each: about one replica per core
 
   gateway:
     <<: *bus

@@ -71,7 +71,7 @@ def main() -> None:
     )
     cfg = BusConfig(connect=[endpoint])
     print(f"starting the stack in {run_dir} ...", file=sys.stderr)
-    stack.up(cfg, detectors=2, run_dir=run_dir)
+    stack.up(cfg, {"detector": 2}, run_dir=run_dir)
     session = bus.open_session(cfg, "bench")
     options = PlanOptions(max_tokens=args.max_tokens)
     results: dict = {"machine": {"cpus": os.cpu_count()}, "repeats": args.repeats}

@@ -49,6 +49,7 @@ class EvalConfig:
     openai_model: str = ""
     openai_api: str = "chat"  # chat (/v1/chat/completions) or completions (/v1/completions)
     max_tokens: int = 384
+    jobs: int = 1  # tasks planned at once: one per planner replica (`tapa up --planners N`)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -142,6 +143,7 @@ def _run_one(
     remote: Remote,
     tasks_path: str,
     seed: int,
+    jobs: int = 1,
 ):
     if not ready:
         raise click.ClickException(f"{tasks_path}: no task left to run")
@@ -155,7 +157,7 @@ def _run_one(
         bar.set_postfix(success=f"{wins}/{bar.n}", refresh=False)
 
     try:
-        verdicts, timings, images = run(ready, source, planner, remote, tick)
+        verdicts, timings, images = run(ready, source, planner, remote, tick, jobs)
     finally:
         bar.close()
     errors = {v.error for v in verdicts if v.error}
@@ -189,6 +191,7 @@ def _common(f):
             click.option("--seed", default=0, show_default=True, type=click.IntRange(0, 2**31 - 1), help="Seed."),
             click.option("--strict", is_flag=True, help="Refuse the whole task file if any line is bad."),
             click.option("--limit", type=click.IntRange(1), help="Only the first N tasks."),
+            click.option("--jobs", type=click.IntRange(1, 64), help="Tasks planned at once (one per planner replica)."),
             click.option("--openai-url", help="OpenAI-compatible server, e.g. http://127.0.0.1:8000."),
             click.option("--openai-model", help="Model name sent to the OpenAI-compatible server."),
             click.option("--openai-api", type=click.Choice(["chat", "completions"]), help="Endpoint (default chat)."),
@@ -199,8 +202,9 @@ def _common(f):
     return f
 
 
-def _eval_config(config_path, openai_url, openai_model, openai_api) -> tuple[BusConfig, EvalConfig]:
+def _eval_config(config_path, openai_url, openai_model, openai_api, jobs=None) -> tuple[BusConfig, EvalConfig]:
     bus_cfg, cfg = _configs(config_path)
+    cfg.jobs = jobs or cfg.jobs
     cfg.openai_url = openai_url or cfg.openai_url
     cfg.openai_model = openai_model or cfg.openai_model
     cfg.openai_api = openai_api or cfg.openai_api
@@ -237,14 +241,14 @@ def main() -> None:
 @click.option("--json", "as_json", is_flag=True, help="Print the results as one JSON object on stdout.")
 @_common
 def run_cmd(
-    tasks_path, objects, planner_kind, grammar, label, out, as_json, config_path, seed, strict, limit,
+    tasks_path, objects, planner_kind, grammar, label, out, as_json, config_path, seed, strict, limit, jobs,
     openai_url, openai_model, openai_api, verbose,
 ) -> None:  # fmt: skip
     """Run one configuration: plan every task, judge it, summarise (Table 1 layout)."""
     from . import report
 
     _logging(verbose)
-    bus_cfg, cfg = _eval_config(config_path, openai_url, openai_model, openai_api)
+    bus_cfg, cfg = _eval_config(config_path, openai_url, openai_model, openai_api, jobs)
     source = _source(objects, seed)
     tasks, problems = _load(tasks_path, strict, limit)
     label = label or f"{planner_kind}{'' if grammar or planner_kind != 'bus' else ' no-grammar'} / {objects}"
@@ -253,7 +257,7 @@ def run_cmd(
             planner = _planner(planner_kind, remote, cfg, grammar, seed, tasks_path)
             ready, scene_problems = prepare(tasks, remote)
             _report_problems(scene_problems, tasks_path, strict)
-            res = _run_one(label, ready, problems + scene_problems, source, planner, remote, tasks_path, seed)
+            res = _run_one(label, ready, problems + scene_problems, source, planner, remote, tasks_path, seed, cfg.jobs)
     except TapaError as exc:
         fail(exc)
     if out:
@@ -277,14 +281,26 @@ def run_cmd(
 @click.option("--json", "as_json", is_flag=True, help="Print {config: summary} as JSON on stdout.")
 @_common
 def compare_cmd(
-    tasks_path, configs, out, as_json, config_path, seed, strict, limit, openai_url, openai_model, openai_api, verbose
+    tasks_path,
+    configs,
+    out,
+    as_json,
+    config_path,
+    seed,
+    strict,
+    limit,
+    jobs,
+    openai_url,
+    openai_model,
+    openai_api,
+    verbose,
 ) -> None:
     """Run the paper's comparisons (ground truth, grammar off, each exploration strategy, no list,
     an OpenAI-compatible model) and write one combined Table-1-style report."""
     from . import report
 
     _logging(verbose)
-    bus_cfg, cfg = _eval_config(config_path, openai_url, openai_model, openai_api)
+    bus_cfg, cfg = _eval_config(config_path, openai_url, openai_model, openai_api, jobs)
     names = [c.strip() for c in configs.split(",") if c.strip()]
     if cfg.openai_url and "openai" not in names and configs == ",".join(DEFAULT_COMPARE):
         names.append("openai")
@@ -301,7 +317,9 @@ def compare_cmd(
                 preset = PRESETS[name]
                 planner = _planner(preset.planner, remote, cfg, preset.grammar, seed, tasks_path)
                 source = _source(preset.objects, seed)
-                res = _run_one(name, ready, problems + scene_problems, source, planner, remote, tasks_path, seed)
+                res = _run_one(
+                    name, ready, problems + scene_problems, source, planner, remote, tasks_path, seed, cfg.jobs
+                )
                 report.write_run(res, Path(out) / name)
                 runs.append(res)
                 s = res.summary

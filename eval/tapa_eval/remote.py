@@ -8,6 +8,8 @@ scene explores each scene once.
 
 from __future__ import annotations
 
+import threading
+
 import msgspec
 
 from tapa_shared import bus, keys
@@ -36,6 +38,8 @@ class Remote:
         self._client: Client | None = None
         self._truth: dict[str, TruthReply] = {}
         self._explored: dict[bytes, ExploreReply] = {}
+        # Tasks run on several threads (--jobs): one exploration per scene and parameters whatever the order.
+        self._explore_lock = threading.Lock()
 
     @property
     def client(self) -> Client:
@@ -76,11 +80,12 @@ class Remote:
     ) -> ExploreReply:
         request = ExploreRequest(scene=scene, strategy=strategy, params=params)  # type: ignore[arg-type]
         cache_key = msgspec.msgpack.encode(request)
-        if cache_key not in self._explored:
-            self._explored[cache_key] = self.client.call(
-                keys.EXPLORER_EXPLORE, request, timeout=self.explore_timeout_s, on_progress=on_progress
-            )
-        return self._explored[cache_key]
+        with self._explore_lock:
+            if cache_key not in self._explored:
+                self._explored[cache_key] = self.client.call(
+                    keys.EXPLORER_EXPLORE, request, timeout=self.explore_timeout_s, on_progress=on_progress
+                )
+            return self._explored[cache_key]
 
     def plan(self, instruction: str, objects: list[str], options: PlanOptions) -> PlanReply:
         request = PlanRequest(instruction=instruction, objects=objects, options=options)

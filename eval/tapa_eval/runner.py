@@ -11,8 +11,10 @@ from __future__ import annotations
 import hashlib
 import json
 import statistics
+import threading
 import time
 from collections.abc import Callable, Sequence
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -223,17 +225,19 @@ def run(
     planner: Planner,
     remote: Remote,
     on_task: Callable[[Verdict], None] | None = None,
+    jobs: int = 1,
 ) -> tuple[list[Verdict], dict, list[int]]:
-    """Plan and judge every task; returns verdicts, timings and images per explored scene.
+    """Plan and judge every task; returns verdicts (in task order), timings and images per explored scene.
 
-    A failure for one task (planner timeout, explorer error) is that task's ``error`` and the
-    run goes on; ``unavailable`` (nobody serves the key) stops the run with a TapaError.
+    ``jobs`` tasks are planned at once, for as many planner replicas (each request goes to the
+    least-loaded one). A failure for one task (planner timeout, explorer error) is that task's
+    ``error`` and the run goes on; ``unavailable`` (nobody serves the key) stops the run.
     """
-    verdicts: list[Verdict] = []
-    per_task: dict[str, dict[str, float]] = {}
     images: dict[str, int] = {}
-    started = time.perf_counter()
-    for task, truth in ready:
+    reporting = threading.Lock()  # on_task sees one verdict at a time, whichever thread judged it
+
+    def one(item: tuple[Task, TruthReply]) -> tuple[Verdict, dict[str, float]]:
+        task, truth = item
         t0 = time.perf_counter()
         error = ""
         plan: str | list[PlanStep] = ""
@@ -252,13 +256,20 @@ def run(
         t2 = time.perf_counter()
         verdict = judge(task, plan, truth.objects, truth.room, error)
         t3 = time.perf_counter()
-        objects_s = (t1 or t2) - t0
-        per_task[task.id] = {"objects": round(objects_s, 4), "plan": round(plan_seconds, 4), "judge": round(t3 - t2, 4)}
-        verdicts.append(verdict)
         if on_task:
-            on_task(verdict)
+            with reporting:
+                on_task(verdict)
+        objects_s = (t1 or t2) - t0
+        return verdict, {"objects": round(objects_s, 4), "plan": round(plan_seconds, 4), "judge": round(t3 - t2, 4)}
+
+    started = time.perf_counter()
+    with ThreadPoolExecutor(max_workers=max(1, jobs), thread_name_prefix="task") as pool:
+        done = list(pool.map(one, ready))  # in task order; a fatal error stops the run here
+    verdicts = [verdict for verdict, _ in done]
+    per_task = {task.id: stages for (task, _), (_, stages) in zip(ready, done, strict=True)}
     timings = {
         "total_s": round(time.perf_counter() - started, 3),
+        "jobs": max(1, jobs),
         "stages": {s: _stage_stats([t[s] for t in per_task.values()]) for s in ("objects", "plan", "judge")},
         "per_task": per_task,
     }

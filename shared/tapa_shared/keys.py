@@ -47,6 +47,8 @@ _QUICK_RETRY = Retry(attempts=3)
 _REPLICA_RETRY = Retry(attempts=6, backoff_s=0.05, max_backoff_s=0.5)
 # Long work: another try only when nobody took it or the service was full; a timeout used the budget.
 _LONG_RETRY = Retry(attempts=2, on=frozenset({ErrorCode.UNAVAILABLE, ErrorCode.BUSY}))
+# A planner replica that died mid-plan or is full: the plan is asked of another one.
+_PLANNER_RETRY = Retry(attempts=4, on=frozenset({ErrorCode.UNAVAILABLE, ErrorCode.BUSY}))
 
 SIM_SCENES = Endpoint(
     "sim.scenes", "tapa/sim/scenes", ScenesRequest, ScenesReply, "sim", "scene ids with room types",
@@ -80,8 +82,8 @@ EXPLORER_EXPLORE = Endpoint(
     "views of a scene, fused into its object list", streaming=True, timeout_s=600.0, retry=_LONG_RETRY,
 )  # fmt: skip
 PLANNER_PLAN = Endpoint(
-    "planner.plan", "tapa/planner/plan", PlanRequest, PlanReply, "planner",
-    "a plan for an instruction and an object list", streaming=True, timeout_s=120.0, retry=_LONG_RETRY,
+    "planner.plan", "tapa/planner/{replica}/plan", PlanRequest, PlanReply, "planner",
+    "a plan for an instruction and an object list", streaming=True, timeout_s=120.0, retry=_PLANNER_RETRY,
 )  # fmt: skip
 GATEWAY_PLAN = Endpoint(
     "gateway.plan", "tapa/plan", GatewayPlanRequest, GatewayPlanReply, "gateway",

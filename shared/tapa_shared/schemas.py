@@ -317,6 +317,7 @@ class PlanReply(Message):
     # Why decoding ended: done (the plan said Done), max_steps, repeat (a step repeated an
     # earlier one: the model looped), length (max_tokens), stop (end token or a new prompt block).
     finish_reason: str = ""
+    replica: str = ""  # the planner instance that decoded it
 
 
 # --- gateway ---------------------------------------------------------------------------

@@ -96,7 +96,7 @@ def test_users_model_path_with_a_fitting_lora_adapter(tmp_path: Path, shipped_mo
     own = tmp_path / "my-model.gguf"
     own.symlink_to(shipped_model)
     lora = write_lora(tmp_path / "my-adapter.gguf")
-    planner = Planner(PlannerConfig(model_path=str(own), lora_path=str(lora)))
+    planner = Planner(PlannerConfig(model_path=str(own), lora_path=str(lora), model_dir=str(tmp_path)))
     reply = planner.plan(request("Turn on the TV.", max_tokens=32))
     assert reply.model == "my-model.gguf+my-adapter.gguf"
     assert all(t in LIVING_ROOM or t == "person" for s in reply.steps for t in s.targets)

@@ -19,7 +19,8 @@ def cli(*args: str, env: dict | None = None) -> subprocess.CompletedProcess:
 def test_serve_answers_over_the_bus_and_stops_on_sigterm(processes, session, router_endpoint) -> None:
     processes.start("planner", ["tapa-planner", "serve", "--id", "p1"], bus_env(router_endpoint))
     assert "p1" in wait_alive(session, "planner", timeout=120)
-    reply = bus.request(session, keys.PLANNER_PLAN.key(), request("Turn on the TV."), PlanReply, 120)
+    reply = bus.request(session, keys.PLANNER_PLAN.key(replica="p1"), request("Turn on the TV."), PlanReply, 120)
+    assert reply.replica == "p1"
     assert reply.steps and all(t in LIVING_ROOM or t == "person" for s in reply.steps for t in s.targets)
     assert processes.stop("planner") == 0, processes.log("planner")
 

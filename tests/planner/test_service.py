@@ -19,7 +19,7 @@ from tapa_shared.schemas import PlanReply, PlanStep, PlanStream, Progress
 from tapatest import wait_alive
 
 TIMEOUT = 120.0
-PLAN = keys.PLANNER_PLAN.key()
+PLAN = keys.PLANNER_PLAN.key(replica="test-planner")
 
 
 @pytest.fixture(scope="module")

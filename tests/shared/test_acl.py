@@ -40,7 +40,7 @@ def test_only_the_gateway_answers_tapa_plan_and_services_serve_their_own_keys(ac
     queryables = [  # kept referenced: a dropped queryable may be undeclared
         _answer(gateway.session, keys.GATEWAY_PLAN.key(), "gateway"),
         _answer(impostor.session, keys.GATEWAY_PLAN.key(), "impostor"),
-        _answer(impostor.session, keys.PLANNER_PLAN.key(), "planner"),
+        _answer(impostor.session, keys.PLANNER_PLAN.key(replica="p1"), "planner"),
     ]
     gateway.announce()
     impostor.announce()
@@ -56,7 +56,7 @@ def test_only_the_gateway_answers_tapa_plan_and_services_serve_their_own_keys(ac
         planner = [
             r.message
             for r in bus.request_stream(
-                client, keys.PLANNER_PLAN.key(), schemas.ScenesRequest(), schemas.ErrorReply, timeout=3
+                client, keys.PLANNER_PLAN.key(replica="p1"), schemas.ScenesRequest(), schemas.ErrorReply, timeout=3
             )
         ]
         assert planner == ["planner"]

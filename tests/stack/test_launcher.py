@@ -29,15 +29,17 @@ def _tapa(args: list[str], env: dict[str, str], timeout: float = 300) -> subproc
     return subprocess.run([TAPA, *args], env=env, capture_output=True, text=True, timeout=timeout)
 
 
-def test_up_status_down_with_two_detectors(tmp_path):
+def test_up_status_down_with_two_detectors_and_two_planners(tmp_path):
     env = _env(tmp_path)
-    up = _tapa(["up", "--detectors", "2", "--json"], env)
+    up = _tapa(["up", "--detectors", "2", "--planners", "2", "--json"], env)
     try:
         assert up.returncode == 0, up.stderr
         alive = json.loads(up.stdout)["alive"]
-        assert len(alive["detector"]) == 2 and all(alive[s] for s in ("sim", "explorer", "planner", "gateway"))
+        assert len(alive["detector"]) == 2 and len(alive["planner"]) == 2
+        assert all(alive[s] for s in ("sim", "explorer", "gateway"))
         status = _tapa(["status", "--json"], env, 30)
-        assert status.returncode == 0 and len(json.loads(status.stdout)["detector"]) == 2
+        assert status.returncode == 0
+        assert len(json.loads(status.stdout)["detector"]) == 2 and len(json.loads(status.stdout)["planner"]) == 2
         family = [psutil.Process(int((tmp_path / "run" / "stack.pid").read_text()))]
         family += family[0].children(recursive=True)
         assert _tapa(["up"], env, 30).returncode == 1, "a second 'up' must refuse while a stack runs"

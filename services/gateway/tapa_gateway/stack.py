@@ -82,8 +82,13 @@ def running_pid(paths: StackPaths) -> int | None:
     return pid if psutil.pid_exists(pid) and psutil.Process(pid).status() != psutil.STATUS_ZOMBIE else None
 
 
-def expected(detectors: int) -> dict[str, int]:
-    return {name: (detectors if name == "detector" else 1) for name in SERVICES}
+# Services that scale by running more replicas (each serves its own key; callers pick the least loaded).
+REPLICATED = ("detector", "planner")
+
+
+def expected(replicas: dict[str, int]) -> dict[str, int]:
+    """Instances of every service: ``replicas`` for the replicated ones, one of each other."""
+    return {name: replicas.get(name, 1) for name in SERVICES}
 
 
 def first_exit(log_path: Path) -> str | None:
@@ -118,9 +123,17 @@ def _tail(path: Path, lines: int = 20) -> str:
 
 
 def up(
-    bus_cfg: BusConfig, detectors: int = 1, timeout: float = 180.0, run_dir: Path | None = None, progress=None
+    bus_cfg: BusConfig,
+    replicas: dict[str, int] | None = None,
+    timeout: float = 180.0,
+    run_dir: Path | None = None,
+    progress=None,
 ) -> UpResult:
-    """Start the stack and return once every service's liveliness token is up."""
+    """Start the stack (``replicas``: {"detector": 2, "planner": 2}) and return once every token is up."""
+    unknown = set(replicas or {}) - set(REPLICATED)
+    if unknown:
+        raise TapaError(ErrorCode.INVALID, f"only {', '.join(REPLICATED)} run as replicas, not {sorted(unknown)}")
+    want = expected(replicas or {})
     paths = StackPaths(run_dir or default_run_dir())
     paths.run_dir.mkdir(parents=True, exist_ok=True)
     if (pid := running_pid(paths)) is not None:
@@ -137,7 +150,7 @@ def up(
             os.getcwd(),
             "start",
             "-c",
-            f"detector={detectors}",
+            ",".join(f"{name}={want[name]}" for name in REPLICATED),
         ],
         stdout=log,
         stderr=subprocess.STDOUT,
@@ -145,7 +158,6 @@ def up(
         start_new_session=True,
     )
     paths.pid.write_text(str(proc.pid))
-    want = expected(detectors)
     deadline = time.monotonic() + timeout
     session = None
     try:

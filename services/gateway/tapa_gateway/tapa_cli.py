@@ -138,22 +138,32 @@ def main(ctx: click.Context, config: str | None, progress: bool) -> None:
 
 @main.command()
 @click.option("--detectors", default=1, show_default=True, type=click.IntRange(1, 32), help="Detector replicas.")
+@click.option(
+    "--planners",
+    default=1,
+    show_default=True,
+    type=click.IntRange(1, 32),
+    help="Planner replicas (one llama.cpp thread each: about one per core).",
+)
 @click.option("--timeout", default=180.0, show_default=True, help="Seconds to wait for every service.")
 @click.option("--json", "as_json", is_flag=True, help="Print what came up as JSON.")
 @click.pass_context
-def up(ctx: click.Context, detectors: int, timeout: float, as_json: bool) -> None:
+def up(ctx: click.Context, detectors: int, planners: int, timeout: float, as_json: bool) -> None:
     """Start the router and every service as local processes; return once all are alive."""
+    replicas = {"detector": detectors, "planner": planners}
     click.echo(
-        f"tapa: starting the stack ({detectors} detector replica(s)); log in {stack.default_run_dir()}", err=True
+        f"tapa: starting the stack ({detectors} detector, {planners} planner replica(s)); "
+        f"log in {stack.default_run_dir()}",
+        err=True,
     )
-    bar = tqdm(total=len(stack.SERVICES) + detectors - 1, desc="services alive", file=sys.stderr, leave=False)
+    bar = tqdm(total=sum(stack.expected(replicas).values()), desc="services alive", file=sys.stderr, leave=False)
 
     def progress(done: int, total: int) -> None:
         bar.n = done
         bar.refresh()
 
     try:
-        result = stack.up(_bus(ctx), detectors, timeout, progress=progress)
+        result = stack.up(_bus(ctx), replicas, timeout, progress=progress)
     except TapaError as exc:
         bar.close()
         _fail(exc)

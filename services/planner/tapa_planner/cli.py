@@ -31,6 +31,23 @@ def serve(**options) -> None:
 
 
 @main.command()
+@click.option("--config", "config_path", type=click.Path(dir_okay=False), help="TOML config file ([planner]).")
+def prepare(config_path: str | None) -> None:
+    """Make the configured model ready (assemble it, merge its adapter) so that serve starts at once.
+
+    Prints the GGUF file serve will load; a container image runs this at build time.
+    """
+    from .models import weights
+
+    setup_logging()
+    try:
+        base, _, merged = weights(load_config(PlannerConfig, "planner", config_path))
+    except TapaError as exc:
+        fail(exc)
+    click.echo(str(merged or base))
+
+
+@main.command()
 @click.argument("instruction")
 @click.option("--objects", required=True, help="Comma-separated object list, e.g. Television,RemoteControl,Sofa.")
 @click.option("--seed", type=int, help="Sampling seed (default: [planner] seed).")

@@ -17,10 +17,16 @@ class PlannerConfig(ServiceConfig):
     # A LoRA adapter in GGUF form, applied at load time by llama.cpp; replaces the shipped model's own adapter.
     lora_path: str = ""
     lora_scale: float = 1.0
-    # Where assembled shipped models (gemma3-270m) are written once.
+    # Merge the adapter into a copy of the model once (cached in model_dir; adapted tensors in Q8_0,
+    # since 4 bits lose the tuning) instead of applying it at every layer on every token.
+    merge_lora: bool = True
+    # Where assembled shipped models (gemma3-270m) and merged adapters are written once.
     model_dir: str = "~/.cache/tapa/models"
 
-    n_threads: int = 2
+    # One thread per planner process, more processes for more throughput (`tapa up --planners N`):
+    # llama.cpp's threads wait passively (they must not spin on shared cores), and then two threads
+    # decode 3x slower than one (planner README, "Where the time goes").
+    n_threads: int = 1
     n_ctx: int = 4096
     n_batch: int = 512
     # Seed of the llama.cpp context and the default seed of `tapa-planner plan`; requests carry their own.

@@ -4,7 +4,10 @@ llama.cpp applies a runtime adapter as two extra small matrix products at every 
 on every token; merged weights cost nothing extra. Each adapted tensor is dequantized, gets
 ``scale * alpha / rank * B @ A`` added (llama.cpp's own formula for a runtime adapter), and is
 quantized back to its own type; every other tensor and every metadata field is copied as it is.
-The file is named by a hash of both inputs and the scale, so a changed adapter gives a new file.
+Adapted tensors are stored as Q8_0 whatever their type was: re-quantizing them to 4 bits loses
+the tuning (TaPA-Bench 64.7 % -> 0 % with Q4_1; Q8_0 scores as the runtime adapter does, see the
+planner README). The file is named by a hash of both inputs and the scale, so a changed adapter
+gives a new file.
 """
 
 from __future__ import annotations
@@ -24,18 +27,7 @@ log = logging.getLogger("tapa.planner")
 
 # Bump when the merge itself changes: cached files of an older merge are then not reused.
 MERGE_VERSION = 1
-# Types gguf-py can quantize back to; an adapter on a tensor of another type is applied at run time.
-MERGEABLE = {
-    gguf.GGMLQuantizationType.F32,
-    gguf.GGMLQuantizationType.F16,
-    gguf.GGMLQuantizationType.BF16,
-    gguf.GGMLQuantizationType.Q4_0,
-    gguf.GGMLQuantizationType.Q4_1,
-    gguf.GGMLQuantizationType.Q5_0,
-    gguf.GGMLQuantizationType.Q5_1,
-    gguf.GGMLQuantizationType.Q8_0,
-}
-OUTTYPE = gguf.GGMLQuantizationType[os.environ.get("MERGE_OUTTYPE", "Q8_0")]
+MERGED_TYPE = gguf.GGMLQuantizationType.Q8_0
 _VIRTUAL_FIELDS = ("GGUF.",)  # the reader's own view of the header, not key-value metadata
 
 
@@ -53,9 +45,11 @@ def merged_path(base: Path, adapter: Path, scale: float, cache_dir: Path) -> Pat
     return cache_dir / f"{base.stem}+{adapter.stem}-merged-{_digest(base, adapter, extra=repr(scale))}.gguf"
 
 
+def _text(reader: gguf.GGUFReader, key: str) -> str:
+    return bytes(reader.fields[key].parts[-1]).decode() if key in reader.fields else ""
+
+
 def _adapter_deltas(adapter: gguf.GGUFReader, scale: float) -> dict[str, np.ndarray]:
-    if bytes(adapter.fields["general.type"].parts[-1]).decode() != "adapter":
-        raise TapaError(ErrorCode.BAD_MODEL, "the LoRA file is not a GGUF adapter (general.type is not 'adapter')")
     alpha = float(adapter.fields["adapter.lora.alpha"].parts[-1][0]) if "adapter.lora.alpha" in adapter.fields else 0
     tensors = {t.name: t for t in adapter.tensors}
     deltas = {}
@@ -83,19 +77,22 @@ def _copy_fields(reader: gguf.GGUFReader, writer: gguf.GGUFWriter) -> None:
 def merge(base: Path, adapter: Path, out: Path, scale: float = 1.0) -> Path:
     """Write ``base`` with ``adapter`` merged into ``out`` (atomically); bad_model if they do not fit."""
     reader = gguf.GGUFReader(base)
-    deltas = _adapter_deltas(gguf.GGUFReader(adapter), scale)
+    lora = gguf.GGUFReader(adapter)
+
+    def unfit(why: str) -> TapaError:
+        return TapaError(ErrorCode.BAD_MODEL, f"LoRA adapter {adapter} does not fit model {base}: {why}")
+
+    if _text(lora, "general.type") != "adapter" or _text(lora, "adapter.type") != "lora":
+        raise unfit("it is not a GGUF LoRA adapter (general.type / adapter.type)")
+    if _text(lora, "general.architecture") != _text(reader, "general.architecture"):
+        raise unfit(f"it is for {_text(lora, 'general.architecture')!r}, the model is "
+                    f"{_text(reader, 'general.architecture')!r}")  # fmt: skip
+    deltas = _adapter_deltas(lora, scale)
     by_name = {t.name: t for t in reader.tensors}
     missing = sorted(set(deltas) - set(by_name))
     if missing:
-        raise TapaError(ErrorCode.BAD_MODEL, f"LoRA adapter {adapter} names tensors {base} lacks: {missing[:3]}")
-    unsupported = sorted(n for n in deltas if by_name[n].tensor_type not in MERGEABLE)
-    if unsupported:
-        raise TapaError(
-            ErrorCode.BAD_MODEL,
-            f"cannot merge into {by_name[unsupported[0]].tensor_type.name} tensors ({unsupported[0]}); "
-            "set merge_lora = false to apply the adapter at run time",
-        )
-    arch = bytes(reader.fields["general.architecture"].parts[-1]).decode()
+        raise unfit(f"the model has no tensor {missing[0]}")
+    arch = _text(reader, "general.architecture")
     out.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(dir=out.parent, prefix=out.name, suffix=".tmp")
     os.close(fd)
@@ -108,15 +105,18 @@ def merge(base: Path, adapter: Path, out: Path, scale: float = 1.0) -> Path:
             kind = tensor.tensor_type
             data = tensor.data
             if tensor.name in deltas:
-                weights = gguf.quants.dequantize(data, kind).astype(np.float32)
-                delta = deltas[tensor.name]
-                if weights.shape != delta.shape:
+                try:
+                    weights = gguf.quants.dequantize(data, kind).astype(np.float32)
+                except NotImplementedError:
                     raise TapaError(
                         ErrorCode.BAD_MODEL,
-                        f"LoRA adapter {adapter} does not fit {base}: {tensor.name} is {weights.shape}, "
-                        f"the adapter's product is {delta.shape}",
-                    )
-                kind = OUTTYPE
+                        f"cannot merge into {kind.name} tensors ({tensor.name} of {base}): "
+                        "set [planner] merge_lora = false to apply the adapter at run time",
+                    ) from None
+                delta = deltas[tensor.name]
+                if weights.shape != delta.shape:
+                    raise unfit(f"{tensor.name} is {weights.shape}, the adapter's product is {delta.shape}")
+                kind = MERGED_TYPE
                 data = gguf.quants.quantize(weights + delta, kind)
             writer.add_tensor(tensor.name, data, raw_dtype=kind)  # quantized data: the writer reads its byte shape
         writer.write_header_to_file()
@@ -135,5 +135,8 @@ def merged_model(base: Path, adapter: Path, scale: float, cache_dir: Path) -> Pa
     out = merged_path(base, adapter, scale, cache_dir)
     if not out.is_file():
         log.info("planner: merging %s into %s once (cached as %s)", adapter.name, base.name, out)
-        merge(base, adapter, out, scale)
+        try:
+            merge(base, adapter, out, scale)
+        except (OSError, ValueError, KeyError, IndexError) as exc:  # gguf-py's ways of meeting a broken file
+            raise TapaError(ErrorCode.BAD_MODEL, f"could not merge {adapter} into {base}: {exc}") from None
     return out

@@ -19,6 +19,7 @@ import llama_cpp
 from tapa_shared.errors import ErrorCode, TapaError
 
 from .config import PlannerConfig
+from .merge import merged_model
 
 log = logging.getLogger("tapa.planner")
 
@@ -109,19 +110,30 @@ def _check_gguf(path: Path, what: str) -> None:
 @dataclass
 class LoadedModel:
     llm: llama_cpp.Llama
-    path: Path
-    lora_path: Path | None
-    model_id: str  # "<file name>[+<adapter file name>]", reported in every PlanReply
+    path: Path  # the GGUF llama.cpp loaded (the merged copy when the adapter was merged)
+    lora_path: Path | None  # the adapter, merged into ``path`` or applied at run time
+    model_id: str  # "<model file name>[+<adapter file name>]", reported in every PlanReply
     size_bytes: int  # GGUF bytes, roughly the weights read per decoded token
     chat_template: str | None
+    merged: bool = False
 
 
-def load_model(cfg: PlannerConfig) -> LoadedModel:
+def weights(cfg: PlannerConfig) -> tuple[Path, Path | None, Path | None]:
+    """(model file, adapter, the merged file if ``merge_lora``): checked, the merge made once if needed."""
     path = model_file(cfg)
     _check_gguf(path, "model file")
     lora = adapter_file(cfg)
-    if lora is not None:
-        _check_gguf(lora, "LoRA adapter")
+    if lora is None:
+        return path, None, None
+    _check_gguf(lora, "LoRA adapter")
+    if not cfg.merge_lora:
+        return path, lora, None
+    return path, lora, merged_model(path, lora, cfg.lora_scale, Path(cfg.model_dir).expanduser())
+
+
+def load_model(cfg: PlannerConfig) -> LoadedModel:
+    base, lora, merged = weights(cfg)
+    path = merged or base
     try:
         llm = llama_cpp.Llama(
             str(path),
@@ -130,7 +142,7 @@ def load_model(cfg: PlannerConfig) -> LoadedModel:
             n_threads=cfg.n_threads,
             n_threads_batch=cfg.n_threads,
             seed=cfg.seed,
-            lora_path=str(lora) if lora else None,
+            lora_path=str(lora) if lora and not merged else None,
             lora_scale=cfg.lora_scale,
             verbose=False,
         )
@@ -138,7 +150,7 @@ def load_model(cfg: PlannerConfig) -> LoadedModel:
         # llama.cpp's own reason went to stderr; say which file and what was tried.
         what = f"model {path}" + (f" with LoRA adapter {lora}" if lora else "")
         raise TapaError(ErrorCode.BAD_MODEL, f"llama.cpp could not load {what}: {exc}") from None
-    if lora is not None and not llm._lora_adapter:
+    if lora is not None and not merged and not llm._lora_adapter:
         # llama-cpp-python 0.3.36 checks the adapter pointer against None, so a NULL one (wrong base
         # model, wrong shapes) passes silently. Refuse it here.
         llm.close()
@@ -146,9 +158,10 @@ def load_model(cfg: PlannerConfig) -> LoadedModel:
             ErrorCode.BAD_MODEL,
             f"LoRA adapter {lora} does not fit model {path} (wrong base model or tensor shapes)",
         )
-    model_id = path.name + (f"+{lora.name}" if lora else "")
+    model_id = base.name + (f"+{lora.name}" if lora else "")
     size = path.stat().st_size
-    log.info("planner: loaded %s (%.1f MB, ctx %d, %d threads)", model_id, size / 1e6, cfg.n_ctx, cfg.n_threads)
+    how = " (adapter merged)" if merged else ""
+    log.info("planner: loaded %s%s, %.1f MB, ctx %d, %d threads", model_id, how, size / 1e6, cfg.n_ctx, cfg.n_threads)
     return LoadedModel(
         llm=llm,
         path=path,
@@ -156,4 +169,5 @@ def load_model(cfg: PlannerConfig) -> LoadedModel:
         model_id=model_id,
         size_bytes=size,
         chat_template=llm.metadata.get("tokenizer.chat_template"),
+        merged=merged is not None,
     )

@@ -1,4 +1,8 @@
-"""The planner on the bus: ``tapa/planner/plan``, streaming each step as a Progress partial."""
+"""The planner on the bus: ``tapa/planner/<replica>/plan``, streaming each step as a Progress partial.
+
+Every planner process is a replica with its own key and liveliness token; callers (the gateway,
+TaPA-Bench) send each plan to the least-loaded live replica through ``tapa_shared.client``.
+"""
 
 from __future__ import annotations
 
@@ -26,7 +30,7 @@ def step_progress(step: PlanStep, done: int, total: int) -> Progress:
     )
 
 
-def handler(planner: Planner):
+def handler(planner: Planner, replica: str):
     def handle(request: PlanRequest, emit: Emit) -> PlanReply:
         count = 0
 
@@ -35,7 +39,7 @@ def handler(planner: Planner):
             count += 1
             emit(step_progress(step, count, request.options.max_steps))
 
-        return planner.plan(request, on_step)
+        return msgspec.structs.replace(planner.plan(request, on_step), replica=replica)
 
     return handle
 
@@ -49,5 +53,5 @@ def serve_planner(service: Service, planner: Planner, config: PlannerConfig) -> 
     """Warm ``planner``'s prompt prefix and serve ``keys.PLANNER_PLAN`` with it on ``service``."""
     log.info("planner: prompt prefix of %d tokens evaluated in %.2f s", len(planner.prefix_tokens), planner.warm())
     # One decoding at a time per model instance; queue_size more may wait, the next gets `busy`.
-    service.serve(keys.PLANNER_PLAN, handler(planner), workers=1, queue_size=config.queue_size)
-    log.info("planner: serving %s with %s", keys.PLANNER_PLAN.key(), planner.model_id)
+    service.serve(keys.PLANNER_PLAN, handler(planner, service.instance), workers=1, queue_size=config.queue_size)
+    log.info("planner: serving %s with %s", service.expr(keys.PLANNER_PLAN), planner.model_id)

@@ -7,7 +7,7 @@ Starts its own stack (``tapa up`` machinery on free loopback ports), then measur
 - requests/s with 1, 2, 4 and 8 concurrent clients (object-list requests).
 Prints a table and writes benchmarks/results/gateway.json. Not a test: nothing is asserted.
 
-    .venv/bin/python benchmarks/gateway_bench.py [--repeats 10]
+    .venv/bin/python benchmarks/gateway_bench.py [--repeats 10] [--planners N] [--out FILE]
 """
 
 from __future__ import annotations
@@ -58,6 +58,8 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--repeats", type=int, default=10, help="requests per latency series")
     parser.add_argument("--max-tokens", type=int, default=160, help="plan length budget per request")
+    parser.add_argument("--planners", type=int, default=1, help="planner replicas in the stack")
+    parser.add_argument("--out", type=Path, default=RESULTS)
     args = parser.parse_args()
 
     endpoint = f"tcp/127.0.0.1:{_port()}"
@@ -71,10 +73,14 @@ def main() -> None:
     )
     cfg = BusConfig(connect=[endpoint])
     print(f"starting the stack in {run_dir} ...", file=sys.stderr)
-    stack.up(cfg, {"detector": 2}, run_dir=run_dir)
+    stack.up(cfg, {"detector": 2, "planner": args.planners}, run_dir=run_dir)
     session = bus.open_session(cfg, "bench")
     options = PlanOptions(max_tokens=args.max_tokens)
-    results: dict = {"machine": {"cpus": os.cpu_count()}, "repeats": args.repeats}
+    results: dict = {
+        "machine": {"cpus": os.cpu_count(), "loadavg_before": os.getloadavg()},
+        "repeats": args.repeats,
+        "planners": args.planners,
+    }
     try:
         # Warm-up: load the model's prompt cache and the scene caches.
         _plan(session, GatewayPlanRequest(instruction="warm up", objects=LIVING, options=options))
@@ -139,6 +145,7 @@ def main() -> None:
             throughput[clients] = len(done) / (time.perf_counter() - t0)
             print(f"{clients} clients: {throughput[clients]:.2f} req/s", file=sys.stderr)
         results["requests_per_s"] = throughput
+        results["machine"]["loadavg_after"] = os.getloadavg()
     finally:
         session.close()
         stack.down(run_dir=run_dir)
@@ -153,9 +160,9 @@ def main() -> None:
     print("\n| concurrent clients | " + " | ".join(str(c) for c in throughput) + " |")
     print("|---|" + "---|" * len(throughput))
     print("| requests/s | " + " | ".join(f"{v:.2f}" for v in throughput.values()) + " |")
-    RESULTS.parent.mkdir(parents=True, exist_ok=True)
-    RESULTS.write_text(json.dumps(results, indent=2))
-    print(f"\nwritten to {RESULTS}", file=sys.stderr)
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    args.out.write_text(json.dumps(results, indent=2))
+    print(f"\nwritten to {args.out}", file=sys.stderr)
 
 
 if __name__ == "__main__":

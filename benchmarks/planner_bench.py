@@ -39,6 +39,7 @@ import numpy as np
 
 from tapa_planner.config import PlannerConfig  # first: tapa_planner sets OMP_WAIT_POLICY for llama.cpp
 from tapa_planner.grammar import compile_grammar, plan_grammar
+from tapa_planner.greedy import GreedyGrammar, greedy_tokens
 from tapa_planner.models import load_model
 from tapa_planner.planner import Planner
 from tapa_shared.plans import PERSON, natural_name
@@ -85,17 +86,24 @@ def raw_speeds(planner: Planner, objects: list[str], repeats: int) -> dict[str, 
     names = tuple(natural_name(o) for o in objects)
     grammar = compile_grammar(llm._model.vocab, plan_grammar(names, 15, planner.cfg.max_words))
     out = {"prompt_tokens": float(len(prompt)), "prompt_tokens_per_s": statistics.median(prompt_rates)}
-    for label, g in (("decode_tokens_per_s", None), ("decode_grammar_tokens_per_s", grammar)):
+    decoders = {  # llama.cpp's sampler chain, free and with the grammar; the planner's greedy path
+        "decode_tokens_per_s": lambda: llm.generate(prompt, temp=0.0),
+        "decode_grammar_tokens_per_s": lambda: llm.generate(prompt, temp=0.0, grammar=grammar),
+        "decode_grammar_checked_first_tokens_per_s": lambda: greedy_tokens(
+            llm, prompt, GreedyGrammar(llm._model.vocab, grammar, llm.n_vocab())
+        ),
+    }
+    for label, decoder in decoders.items():
         rates = []
         for _ in range(repeats):
-            n, first = 0, 0.0
-            for _token in llm.generate(prompt, temp=0.0, grammar=g):
-                n += 1
-                if n == 1:
-                    first = time.perf_counter()
-                if n == 65:
-                    break
-            rates.append((n - 1) / (time.perf_counter() - first))
+            planner._restore_prefix()
+            tokens = decoder()
+            next(tokens)
+            first = time.perf_counter()
+            for _ in range(64):
+                next(tokens)
+            tokens.close()
+            rates.append(64 / (time.perf_counter() - first))
         out[label] = statistics.median(rates)
     return out
 
@@ -157,7 +165,8 @@ def report(r: dict) -> None:
     print(
         f"  prompt {raw['prompt_tokens_per_s']:.0f} tok/s; decode {raw['decode_tokens_per_s']:.1f} tok/s "
         f"({raw['decode_vs_bound']:.0%} of bound), under the grammar {raw['decode_grammar_tokens_per_s']:.1f} "
-        f"tok/s ({raw['decode_grammar_vs_bound']:.0%})"
+        f"tok/s ({raw['decode_grammar_vs_bound']:.0%}) with llama.cpp's chain, "
+        f"{raw['decode_grammar_checked_first_tokens_per_s']:.1f} tok/s checking the greedy token first"
     )
     cols = ("p50 s", "p95 s", "1st step", "prompt", "tok/s", "steps", "cpu s", "done")
     print(f"  {'config':20}" + "".join(f"{c:>9}" for c in cols))
@@ -186,7 +195,7 @@ def main() -> None:
     ap.add_argument("--quick", action="store_true", help="10 pairs (all rooms), 2 repeats of the raw speeds")
     ap.add_argument("--model", default=PlannerConfig.model, help="shipped model name (default: %(default)s)")
     ap.add_argument("--no-few-shot", action="store_true", help="skip the study of the other few-shot counts")
-    ap.add_argument("--threads", type=int, default=2, help="llama.cpp threads (the machine has 2 cores)")
+    ap.add_argument("--threads", type=int, default=PlannerConfig.n_threads, help="llama.cpp threads per planner")
     ap.add_argument("--pairs", type=int, help="use the first N pairs")
     ap.add_argument("--max-tokens", type=int, default=256)
     ap.add_argument("--out", type=Path, default=RESULTS)
@@ -209,6 +218,7 @@ def main() -> None:
     raw["bandwidth_bound_tokens_per_s"] = bound
     raw["decode_vs_bound"] = raw["decode_tokens_per_s"] / bound
     raw["decode_grammar_vs_bound"] = raw["decode_grammar_tokens_per_s"] / bound
+    raw["decode_grammar_checked_first_vs_bound"] = raw["decode_grammar_checked_first_tokens_per_s"] / bound
 
     replies: dict[str, list[PlanReply]] = {name: [] for name in CONFIGS}
     per_config = {name: requests(pairs, rooms, args.max_tokens, g) for name, (g, _) in CONFIGS.items()}

@@ -6,7 +6,7 @@ model (untuned: SmolLM2 with the planner's few-shot prompt; tuned: SmolLM2 + the
 adapter, no few-shot) x grammar on/off x object list (ground truth; block-wise exploration with
 ``--explore``). Prints a table and writes benchmarks/results/tuned_planner.json.
 
-    .venv/bin/python benchmarks/tuned_planner_bench.py [--explore] [--limit N]
+    .venv/bin/python benchmarks/tuned_planner_bench.py [--explore] [--limit N] [--models tuned] [--out FILE]
 """
 
 from __future__ import annotations
@@ -91,6 +91,7 @@ def main() -> None:
     ap.add_argument("--explore", action="store_true", help="also the block-wise explored object lists")
     ap.add_argument("--limit", type=int, default=None, help="only the first N tasks")
     ap.add_argument("--models", default="untuned,tuned")
+    ap.add_argument("--out", type=Path, default=ROOT / "benchmarks" / "results" / "tuned_planner.json")
     args = ap.parse_args()
     work = ROOT / "artifacts" / "bench" / "tuned_planner"
     work.mkdir(parents=True, exist_ok=True)
@@ -124,7 +125,7 @@ def main() -> None:
     finally:
         for proc in reversed(base):
             stop(proc)
-    out = ROOT / "benchmarks" / "results" / "tuned_planner.json"
+    out = args.out
     previous = json.loads(out.read_text()) if out.exists() else {}  # runs of other models stay
     out.write_text(json.dumps({**previous, **results}, indent=2))
     print(f"-> {out}")

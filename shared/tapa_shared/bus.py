@@ -304,9 +304,9 @@ class Service:
         key = str(query.key_expr)
         endpoint = route.endpoint
         try:
-            fmt = codec.format_of(str(query.encoding) if query.encoding is not None else "")
-            parts = {k: v for k, v in endpoint.parse(key).items() if k != "replica"}
             data = query.payload.to_bytes() if query.payload is not None else b""
+            fmt = codec.format_of(str(query.encoding) if query.encoding is not None else "", data)
+            parts = {k: v for k, v in endpoint.parse(key).items() if k != "replica"}
             if not data:
                 raise TapaError(ErrorCode.MALFORMED, f"empty payload: {key} needs a request message")
             request_msg = codec.decode(data, endpoint.request, fmt, self.max_request_bytes)

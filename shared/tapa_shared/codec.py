@@ -26,15 +26,21 @@ _json_encoder = msgspec.json.Encoder()
 
 
 class _Envelope(msgspec.Struct):
-    v: int = -1
+    v: int = SCHEMA_VERSION  # the key already names the API: a message without "v" is the current one
 
 
-def format_of(encoding: str | None) -> Format:
-    """Map a Zenoh encoding string to a wire format; empty or unknown-but-binary -> msgpack."""
+def format_of(encoding: str | None, payload: bytes = b"") -> Format:
+    """Map a Zenoh encoding string to a wire format.
+
+    No declared encoding (what generic Zenoh tools send) is msgpack unless the payload reads as a
+    JSON object: a msgpack map never starts with ``{`` (0x7b is the integer 123 in msgpack).
+    """
     text = (encoding or "").split(";")[0].strip().lower()
     if text in ("application/json", "text/json", "text/plain"):
         return "json"
-    if text in ("", "zenoh/bytes", "application/msgpack", "application/x-msgpack"):
+    if text in ("", "zenoh/bytes"):
+        return "json" if payload.lstrip()[:1] == b"{" else "msgpack"
+    if text in ("application/msgpack", "application/x-msgpack"):
         return "msgpack"
     raise TapaError(
         ErrorCode.UNSUPPORTED_ENCODING,
@@ -65,22 +71,28 @@ def decode(data: bytes, kind: type[T], fmt: Format = "msgpack", max_bytes: int =
         envelope = module.decode(data, type=_Envelope)
     except msgspec.ValidationError as exc:
         raise TapaError(ErrorCode.INVALID, f"message is not an object with an integer 'v': {exc}") from None
-    except msgspec.DecodeError as exc:
-        raise TapaError(ErrorCode.MALFORMED, f"payload is not valid {fmt}: {exc}") from None
+    except (msgspec.DecodeError, RecursionError, UnicodeDecodeError) as exc:
+        raise TapaError(ErrorCode.MALFORMED, f"payload is not valid {fmt}: {_why(exc)}") from None
     if envelope.v != SCHEMA_VERSION:
         raise TapaError(
             ErrorCode.VERSION,
-            f"schema version {envelope.v} is not supported; this service speaks v{SCHEMA_VERSION}"
-            if envelope.v != -1
-            else "message has no schema version field 'v'",
+            f"schema version {envelope.v} is not supported; this service speaks v{SCHEMA_VERSION}",
             {"got": envelope.v, "want": SCHEMA_VERSION},
         )
     try:
         return module.decode(data, type=kind)
     except msgspec.ValidationError as exc:
         raise TapaError(ErrorCode.INVALID, f"invalid message: {exc}") from None
-    except msgspec.DecodeError as exc:
-        raise TapaError(ErrorCode.MALFORMED, f"payload is not valid {fmt}: {exc}") from None
+    except (msgspec.DecodeError, RecursionError, UnicodeDecodeError) as exc:
+        raise TapaError(ErrorCode.MALFORMED, f"payload is not valid {fmt}: {_why(exc)}") from None
+
+
+def _why(exc: Exception) -> str:
+    if isinstance(exc, RecursionError):
+        return "nested too deeply"
+    if isinstance(exc, UnicodeDecodeError):
+        return f"a string is not valid UTF-8 ({exc.reason} at byte {exc.start})"
+    return str(exc)
 
 
 def error_reply(error: TapaError) -> ErrorReply:

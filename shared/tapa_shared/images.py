@@ -47,7 +47,17 @@ def from_image(image: Image) -> np.ndarray:
             )
         return np.frombuffer(image.data, dtype=dtype).reshape(shape)
     try:
-        pil = PILImage.open(io.BytesIO(image.data))
+        pil = PILImage.open(io.BytesIO(image.data))  # reads the header only
+    except Exception as exc:
+        raise TapaError(ErrorCode.BAD_IMAGE, f"{image.encoding} bytes do not decode: {exc}") from None
+    # A small PNG can declare a huge image: compare its header with the message before decoding.
+    if pil.size != (image.width, image.height):
+        raise TapaError(
+            ErrorCode.BAD_IMAGE,
+            f"the {image.encoding} header says {pil.size[0]}×{pil.size[1]}, "
+            f"the message says {image.width}×{image.height}",
+        )
+    try:
         pil.load()
     except Exception as exc:
         raise TapaError(ErrorCode.BAD_IMAGE, f"{image.encoding} bytes do not decode: {exc}") from None

@@ -65,11 +65,16 @@ class Progress(Message):
 # --- simulator -------------------------------------------------------------------------
 
 
+# Bounded, so NaN and infinity are refused at the boundary (no comparison holds for NaN).
+Metres = Annotated[float, Meta(ge=-1000.0, le=1000.0)]
+Degrees = Annotated[float, Meta(ge=-3600.0, le=3600.0)]
+
+
 class Pose(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
-    x: float
-    z: float
-    rotation: float = 0.0  # yaw in degrees, AI2-THOR's agent rotation.y
-    horizon: float = 0.0  # camera pitch in degrees, positive looks down (AI2-THOR)
+    x: Metres
+    z: Metres
+    rotation: Degrees = 0.0  # yaw in degrees, AI2-THOR's agent rotation.y
+    horizon: Annotated[float, Meta(ge=-90.0, le=90.0)] = 0.0  # camera pitch in degrees, positive looks down
 
 
 class SceneInfo(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
@@ -318,6 +323,9 @@ class PlanReply(Message):
     # earlier one: the model looped), length (max_tokens), stop (end token or a new prompt block).
     finish_reason: str = ""
     replica: str = ""  # the planner instance that decoded it
+    # Every target was constrained to the object list (the grammar was on). False: a free-text plan,
+    # whose targets may name objects that are not there (unknown_targets) or, with no list, anything.
+    grounded: bool = True
 
 
 # --- gateway ---------------------------------------------------------------------------

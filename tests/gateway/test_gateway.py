@@ -25,6 +25,7 @@ from tapa_shared.schemas import (
 from tapatest import VENV_BIN, free_port, wait_alive, wait_until
 
 LIVING = ["Television", "RemoteControl", "Sofa", "FloorLamp", "CoffeeTable"]
+_JSON = {"content-type": "application/json"}
 FAST = {"max_tokens": 96}
 PLAN_KEY = keys.GATEWAY_PLAN.key()
 
@@ -62,6 +63,16 @@ def test_json_zenoh_client_gets_json_back(client):
     final = json.loads(replies[-1].ok.payload.to_bytes())
     assert final["type"] == "GatewayPlanReply" and final["plan"]["steps"]
     assert {json.loads(r.ok.payload.to_bytes())["type"] for r in replies[:-1]} <= {"Progress"}
+
+
+def test_a_plain_json_query_without_encoding_or_version_gets_json(client):
+    """What a generic Zenoh tool sends (z_get -k tapa/plan -p '{...}'): no encoding declared, no "v"."""
+    body = json.dumps({"instruction": "Turn on the TV", "objects": LIVING, "options": FAST}).encode()
+    replies = list(client.get(PLAN_KEY, payload=body, timeout=120, consolidation=zenoh.ConsolidationMode.NONE))
+    assert replies and all(r.ok is not None for r in replies)
+    assert all(str(r.ok.encoding).startswith("application/json") for r in replies)
+    final = json.loads(replies[-1].ok.payload.to_bytes())
+    assert final["type"] == "GatewayPlanReply" and final["plan"]["steps"] and final["plan"]["grounded"]
 
 
 def test_same_request_same_plan(client):
@@ -141,11 +152,21 @@ def test_http_stream_of_progress_events(http):
         ({"instruction": "x", "scene": "FloorPlan9999"}, {}, 404, None),
         ("{not json", {"content-type": "application/json"}, 400, None),
         ("x=1", {"content-type": "application/x-www-form-urlencoded"}, 415, None),
+        # What a page on another site can make a browser send without asking (CSRF): refused.
+        ('{"instruction": "x", "objects": ["Mug"]}', {"content-type": "text/plain"}, 415, None),
+        ('{"instruction": "x", "objects": ["Mug"]}', {}, 415, None),
         ({"instruction": "x" * 300_000, "objects": ["Mug"]}, {}, 413, None),
+        # No Content-Length (chunked): counted as it arrives.
+        (lambda: iter([b'{"instruction": "', b"x" * 200_000, b"x" * 200_000, b'"}']), _JSON, 413, None),
+        ('{"objects": ' + "[" * 50_000 + "]" * 50_000 + "}", _JSON, 400, None),  # deep: malformed, not a 500
+        (b'{"instruction": "\xff\xfe", "objects": ["Mug"]}', _JSON, 400, None),  # bad UTF-8
     ],
 )
 def test_http_bad_input(http, body, headers, status, field):
-    kwargs = {"content": body} if isinstance(body, str) else {"json": body}
+    if callable(body):
+        kwargs = {"content": body()}
+    else:
+        kwargs = {"content": body} if isinstance(body, str | bytes) else {"json": body}
     r = http.post("/v1/plans", headers=headers, **kwargs)
     assert r.status_code == status, r.text
     err = r.json()
@@ -250,6 +271,8 @@ def test_api_token_guards_the_http_api(stack, tmp_path):
         assert httpx.get(f"{url}/v1/history").status_code == 401
         assert httpx.get(f"{url}/v1/history", headers={"Authorization": "Bearer wrong"}).status_code == 401
         assert httpx.get(f"{url}/v1/history", headers={"Authorization": "Bearer s3cret"}).status_code == 200
+        assert httpx.get(f"{url}/v1/history", headers={"Authorization": "bearer s3cret"}).status_code == 200
+        assert httpx.get(f"{url}/v1/history", headers={"Authorization": "Basic s3cret"}).status_code == 401
         assert httpx.get(f"{url}/healthz").status_code == 200
     finally:
         stack.procs.stop("guarded")

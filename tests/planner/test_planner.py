@@ -205,3 +205,10 @@ def _guarded(steps: list[PlanStep]) -> tuple[list[str], bool]:
 )  # fmt: skip
 def test_loop_guard_tells_loops_from_returns(texts: list[str], kept: list[str] | None, loop: bool) -> None:
     assert _guarded(_steps(*texts)) == (texts if kept is None else kept, loop)
+
+
+def test_an_empty_list_with_grammar_off_is_an_ungrounded_plan(planner: Planner) -> None:
+    """The paper's "no object list" baseline through the planner itself; the reply says it is not grounded."""
+    reply = planner.plan(request("Turn on the TV.", [], grammar=False, max_tokens=48))
+    assert reply.objects == [] and not reply.grounded and not reply.grammar
+    assert planner.plan(request("Turn on the TV.", max_tokens=24)).grounded

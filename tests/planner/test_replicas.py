@@ -28,8 +28,9 @@ def test_a_replica_killed_mid_plan_is_replaced_and_the_plan_answered_once(proces
     answers: list = []
     asked = threading.Thread(
         target=lambda: answers.append(
-            client.call(PLANNER_PLAN, request("Turn on the TV and close the window.", max_tokens=160),
-                        on_progress=events.append)  # fmt: skip
+            client.call(
+                PLANNER_PLAN, request("Turn on the TV and close the window.", max_tokens=160), on_progress=events.append
+            )  # fmt: skip
         )
     )
     asked.start()

@@ -89,8 +89,33 @@ def test_wrong_version():
     assert err.code == ErrorCode.VERSION and "99" in err.message
 
 
-def test_missing_version():
-    assert _decode_error(codec.encode({"instruction": "x", "objects": []})).code == ErrorCode.VERSION
+def test_a_message_without_version_is_the_current_one():
+    """The key names the API: a generic tool may leave "v" out (msgpack or JSON), a wrong one is refused."""
+    plain = {"instruction": "x", "objects": ["Mug"]}
+    assert codec.decode(codec.encode(plain), schemas.PlanRequest).v == schemas.SCHEMA_VERSION
+    assert codec.decode(b'{"instruction": "x", "objects": []}', schemas.PlanRequest, "json").objects == []
+    err = _decode_error(codec.encode({**plain, "v": 2}))
+    assert err.code == ErrorCode.VERSION and "2" in err.message and f"v{schemas.SCHEMA_VERSION}" in err.message
+
+
+def test_no_encoding_and_a_json_object_is_json():
+    assert codec.format_of("", b'  {"instruction": "x"}') == "json"
+    assert codec.format_of("zenoh/bytes", b"{}") == "json"
+    assert codec.format_of("", codec.encode({"v": 1})) == "msgpack"
+    assert codec.format_of("application/msgpack", b"{}") == "msgpack"
+
+
+@pytest.mark.parametrize("fmt", ["msgpack", "json"])
+def test_deep_nesting_is_malformed_not_a_crash(fmt):
+    # {"objects": [[[...]]]}: the envelope skips the field, the message decodes it.
+    deep = b'{"objects": ' + b"[" * 50_000 + b"]" * 50_000 + b"}" if fmt == "json" else (
+        b"\x81\xa7objects" + b"\x91" * 100_000 + b"\xc0")  # fmt: skip
+    assert _decode_error(deep, fmt=fmt).code in (ErrorCode.MALFORMED, ErrorCode.INVALID)
+
+
+def test_bad_utf8_in_a_msgpack_string_is_malformed():
+    bad = b"\x82\xabinstruction\xa2\xff\xfe\xa7objects\x90"  # {"instruction": <2 bad bytes>, "objects": []}
+    assert _decode_error(bad).code == ErrorCode.MALFORMED
 
 
 def test_missing_field_is_named():
@@ -132,3 +157,11 @@ def test_error_reply_round_trip_and_garbage():
     back = codec.decode_error(codec.encode(codec.error_reply(err)))
     assert (back.code, back.message, back.details) == (ErrorCode.BUSY, "busy now", {"queued": 3})
     assert codec.decode_error(b"\xff garbage").code == ErrorCode.MALFORMED
+
+
+@pytest.mark.parametrize("value", [float("nan"), float("inf"), -float("inf"), 1e9])
+def test_non_finite_or_absurd_poses_are_invalid(value):
+    for field in ("x", "z", "rotation", "horizon"):
+        pose = {"x": 0.0, "z": 0.0, field: value}
+        err = _decode_error(codec.encode({"v": 1, "pose": pose}), schemas.FrameRequest)
+        assert err.code == ErrorCode.INVALID and f"$.pose.{field}" in err.message

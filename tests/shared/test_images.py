@@ -37,3 +37,19 @@ def test_corrupt_png_is_a_bad_image():
     with pytest.raises(TapaError) as info:
         images.from_image(img)
     assert info.value.code == ErrorCode.BAD_IMAGE
+
+
+def test_a_png_declaring_a_huge_image_is_refused_before_decoding():
+    """A 20 MP PNG of zeros compresses to a few kB: the header is checked against the message first."""
+    import io
+
+    from PIL import Image as PILImage
+
+    buf = io.BytesIO()
+    PILImage.new("RGB", (5000, 4000)).save(buf, "PNG")
+    small = images.to_image(np.zeros((16, 16, 3), np.uint8), "png")
+    small.data = buf.getvalue()
+    assert len(small.data) < 200_000
+    with pytest.raises(TapaError) as info:
+        images.from_image(small)
+    assert info.value.code == ErrorCode.BAD_IMAGE and "header says 5000×4000" in info.value.message

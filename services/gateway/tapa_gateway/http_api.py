@@ -9,6 +9,7 @@ retries), on a thread so that the event loop never waits on Zenoh.
 
 from __future__ import annotations
 
+import hmac
 import re
 from collections.abc import Awaitable, Callable, Iterator
 from pathlib import Path
@@ -118,24 +119,25 @@ def error_response(exc: TapaError) -> JSONResponse:
 
 
 async def decode_body(request: Request, kind: type, max_bytes: int) -> Any:
-    """The JSON body as ``kind``; every way it can be wrong is a ``TapaError`` with its code."""
-    ctype = request.headers.get("content-type", "application/json").split(";")[0].strip().lower()
-    if ctype not in ("application/json", ""):
-        raise TapaError(ErrorCode.UNSUPPORTED_ENCODING, f"content type {ctype!r} is not supported: send JSON")
-    data = await request.body()
-    if len(data) > max_bytes:
-        raise TapaError(ErrorCode.TOO_LARGE, f"request body over {max_bytes} bytes")
+    """The JSON body as ``kind``; every way it can be wrong is a ``TapaError`` with its code.
+
+    The content type must be said: a web page elsewhere can make a browser post a form or
+    text/plain without asking, never application/json, so this is what keeps other sites out.
+    """
+    ctype = request.headers.get("content-type", "").split(";")[0].strip().lower()
+    if ctype != "application/json":
+        raise TapaError(
+            ErrorCode.UNSUPPORTED_ENCODING,
+            f"content type {ctype or '(none)'!r} is not supported: send JSON with Content-Type: application/json",
+        )
+    data = bytearray()
+    async for chunk in request.stream():  # counted as it comes: a body need not say its length
+        data += chunk
+        if len(data) > max_bytes:
+            raise TapaError(ErrorCode.TOO_LARGE, f"request body over {max_bytes} bytes")
     if not data.strip():
         raise TapaError(ErrorCode.MALFORMED, "request body is empty: send a JSON object")
-    try:
-        raw = msgspec.json.decode(data)
-    except msgspec.DecodeError as exc:
-        raise TapaError(ErrorCode.MALFORMED, f"request body is not valid JSON: {exc}") from None
-    if not isinstance(raw, dict):
-        raise TapaError(ErrorCode.INVALID, "request body must be a JSON object")
-    if issubclass(kind, Message):
-        raw.setdefault("v", 1)  # HTTP clients may leave the schema version out
-    return codec.decode(msgspec.json.encode(raw), kind, "json", max_bytes)
+    return codec.decode(bytes(data), kind, "json", max_bytes)  # a body without "v" is the current version
 
 
 def _job_events(job: Job) -> Iterator[dict[str, str]]:
@@ -329,7 +331,9 @@ def _guard(config: GatewayConfig) -> Callable[[Request, CallNext], Awaitable[Res
 
     async def guard(request: Request, call_next: CallNext) -> Response:
         if config.api_token and request.url.path.startswith("/v1/"):
-            if request.headers.get("authorization", "") != f"Bearer {config.api_token}":
+            scheme, _, token = request.headers.get("authorization", "").partition(" ")
+            # The scheme is case-insensitive (RFC 9110); the token is compared in constant time.
+            if scheme.lower() != "bearer" or not hmac.compare_digest(token.strip().encode(), config.api_token.encode()):
                 return error_response(
                     TapaError(ErrorCode.UNAUTHORIZED, "missing or wrong API token (Authorization: Bearer)")
                 )

@@ -51,6 +51,7 @@ class Job:
     request: Any
     events: list[Event] = field(default_factory=list)
     done: bool = False
+    wait_s: float | None = None  # how long a reader waits for the final event (None: for ever)
     _cond: threading.Condition = field(default_factory=threading.Condition)
 
     def push(self, event: Event, final: bool = False) -> None:
@@ -60,8 +61,9 @@ class Job:
             self._cond.notify_all()
 
     def stream(self, timeout: float | None = None) -> Iterator[Event]:
-        """Every event of this job from the first, blocking until the final one."""
+        """Every event of this job from the first, blocking until the final one (``timeout``: ``wait_s``)."""
         seen = 0
+        timeout = self.wait_s if timeout is None else timeout
         deadline = None if timeout is None else time.monotonic() + timeout
         while True:
             with self._cond:
@@ -122,7 +124,10 @@ class PlanJob(Job):
         store.accept(self.id, req.instruction, req.scene, msgspec.to_builtins(req))
 
     def failed(self, store: Store, exc: TapaError) -> None:
-        store.update(self.id, status="failed", error_code=str(exc.code), error_message=exc.message)
+        try:
+            store.update(self.id, status="failed", error_code=str(exc.code), error_message=exc.message)
+        except TapaError as unrecorded:  # the database is what failed: the client still gets its answer
+            log.error("job %s: could not record its failure (%s): %s", self.id, exc, unrecorded.message)
         super().failed(store, exc)
 
     def run(self, jobs: JobManager) -> GatewayPlanReply:
@@ -198,8 +203,13 @@ class JobManager:
 
     # --- submitting ------------------------------------------------------------------
 
+    @property
+    def wait_s(self) -> float:
+        """How long a client waits on a job at most: its own deadlines, and a margin for the store."""
+        return self.config.explore_timeout_s + self.config.plan_timeout_s + 30.0
+
     def submit(self, request: GatewayPlanRequest | ExploreRequest) -> Job:
-        job = JOB_OF_REQUEST[type(request)](id=uuid.uuid4().hex[:16], request=request)
+        job = JOB_OF_REQUEST[type(request)](id=uuid.uuid4().hex[:16], request=request, wait_s=self.wait_s)
         job.check()
         if self._queue.full():
             raise TapaError(ErrorCode.BUSY, f"gateway is busy: {self._queue.maxsize} requests queued, retry later")

@@ -14,6 +14,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from tapa_shared.errors import ErrorCode, TapaError
 from tapa_shared.schemas import SceneObjectsReply
 
 SCHEMA = """
@@ -64,14 +65,41 @@ class SceneObjects:
         )
 
 
+BUSY_TIMEOUT_S = 5.0  # how long a write waits for another process's lock before it fails
+
+
+class _Guard:
+    """The connection's lock, turning SQLite errors inside it into ``unavailable``."""
+
+    def __init__(self, path: Path):
+        self.path = path
+        self._lock = threading.Lock()
+
+    def __enter__(self) -> None:
+        self._lock.acquire()
+
+    def __exit__(self, kind, exc, tb) -> bool:
+        self._lock.release()
+        if isinstance(exc, sqlite3.Error):
+            raise TapaError(
+                ErrorCode.UNAVAILABLE, f"the gateway's database {self.path} failed: {exc}", {"service": "gateway"}
+            ) from exc
+        return False
+
+
 class Store:
-    """One connection guarded by a lock: SQLite serialises writers anyway."""
+    """One connection guarded by a lock: SQLite serialises writers anyway.
+
+    Every SQLite failure (the file locked by another process past the busy timeout, a full disk)
+    comes out as ``TapaError(unavailable)``: a request is refused with a sentence, and a job that
+    cannot record its end still ends.
+    """
 
     def __init__(self, path: str | Path):
         self.path = Path(path)
         self.path.parent.mkdir(parents=True, exist_ok=True)
-        self._lock = threading.Lock()
-        self._db = sqlite3.connect(self.path, check_same_thread=False, isolation_level=None)
+        self._lock = _Guard(self.path)
+        self._db = sqlite3.connect(self.path, check_same_thread=False, isolation_level=None, timeout=BUSY_TIMEOUT_S)
         self._db.row_factory = sqlite3.Row
         self._db.execute("PRAGMA journal_mode=WAL")
         self._db.execute("PRAGMA synchronous=NORMAL")

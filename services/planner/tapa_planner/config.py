@@ -27,6 +27,9 @@ class PlannerConfig(ServiceConfig):
     # llama.cpp's threads wait passively (they must not spin on shared cores), and then two threads
     # decode 3x slower than one (planner README, "Where the time goes").
     n_threads: int = 1
+    # Prompt evaluation runs in batches big enough for two threads to pay off even with passive waits
+    # (87 request tokens: 316 ms on 2 threads, 538 ms on 1); 0 means n_threads.
+    n_threads_batch: int = 2
     n_ctx: int = 4096
     n_batch: int = 512
     # Seed of the llama.cpp context and the default seed of `tapa-planner plan`; requests carry their own.

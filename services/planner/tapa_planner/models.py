@@ -140,7 +140,7 @@ def load_model(cfg: PlannerConfig) -> LoadedModel:
             n_ctx=cfg.n_ctx,
             n_batch=cfg.n_batch,
             n_threads=cfg.n_threads,
-            n_threads_batch=cfg.n_threads,
+            n_threads_batch=cfg.n_threads_batch or cfg.n_threads,
             seed=cfg.seed,
             lora_path=str(lora) if lora and not merged else None,
             lora_scale=cfg.lora_scale,

@@ -173,8 +173,12 @@ class Planner:
             if name.casefold() not in seen:
                 seen.add(name.casefold())
                 objects.append(obj)
-        if not objects:
-            raise TapaError(ErrorCode.INVALID, "the object list is empty: a grounded plan needs the room's objects")
+        if not objects and request.options.grammar:
+            raise TapaError(
+                ErrorCode.INVALID,
+                "the object list is empty: a grounded plan needs the room's objects "
+                "(with grammar off, an empty list asks for an ungrounded plan)",
+            )
         return _Checked(instruction, objects, tuple(natural_name(o) for o in objects))
 
     def _build_grammar(self, names: tuple[str, ...], max_steps: int) -> llama_cpp.LlamaGrammar:
@@ -231,6 +235,7 @@ class Planner:
             model=self.model_id,
             seed=options.seed,
             grammar=options.grammar,
+            grounded=options.grammar,
             unknown_targets=decoded.unknown,
             prompt_tokens=len(tokens),
             completion_tokens=decoded.completion_tokens,

@@ -23,7 +23,7 @@ from tapa_shared.plans import natural_name
 
 from ..config import DetectorConfig
 from ..frame import Frame
-from . import RawDetection
+from .base import RawDetection
 
 log = logging.getLogger("tapa.detector.hf")
 

@@ -31,7 +31,7 @@ from tapa_shared.errors import ErrorCode, TapaError
 
 from ..config import DetectorConfig
 from ..frame import Frame
-from . import RawDetection
+from .base import RawDetection
 
 # Types a detector plausibly mistakes for each other (AI2-THOR names).
 CONFUSABLE: tuple[tuple[str, ...], ...] = (

@@ -25,6 +25,7 @@ from pathlib import Path
 
 from tapa_gateway import stack
 from tapa_shared import bus, keys
+from tapa_shared.acl import Credentials
 from tapa_shared.config import BusConfig
 from tapa_shared.schemas import GatewayPlanReply, GatewayPlanRequest, PlanOptions
 
@@ -74,6 +75,7 @@ def main() -> None:
     cfg = BusConfig(connect=[endpoint])
     print(f"starting the stack in {run_dir} ...", file=sys.stderr)
     stack.up(cfg, {"detector": 2, "planner": args.planners}, run_dir=run_dir)
+    cfg = Credentials(run_dir / "credentials").bus_for("tapa", cfg)  # the stack runs with access control
     session = bus.open_session(cfg, "bench")
     options = PlanOptions(max_tokens=args.max_tokens)
     results: dict = {

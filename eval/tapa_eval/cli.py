@@ -21,6 +21,7 @@ import click
 import msgspec
 from tqdm import tqdm
 
+from tapa_shared.acl import local_credentials
 from tapa_shared.bus import setup_logging
 from tapa_shared.cli import fail, load_config
 from tapa_shared.config import BusConfig
@@ -91,7 +92,10 @@ def _logging(verbose: bool) -> None:
 
 
 def _configs(path: str | None) -> tuple[BusConfig, EvalConfig]:
-    return load_config(BusConfig, "bus", path), load_config(EvalConfig, "eval", path)
+    # Against a local `tapa up` stack, log in as `eval` with its credentials (if it has any).
+    return local_credentials().bus_for("eval", load_config(BusConfig, "bus", path)), load_config(
+        EvalConfig, "eval", path
+    )
 
 
 def _report_problems(problems: Sequence[Problem], source: str, strict: bool) -> None:

@@ -52,7 +52,7 @@ class ServiceConfig:
 class RouterConfig:
     listen: list[str] = dataclasses.field(default_factory=lambda: ["tcp/127.0.0.1:7447"])
     multicast: bool = False
-    # Zenoh access-control rules (JSON5, the `access_control` object), see docs/zenoh-acl.json5.
+    # Zenoh access-control rules (JSON5, the `access_control` object): tapa_shared.acl generates them.
     acl_file: str = ""
     # "user:password" lines; when set, every client must authenticate (BusConfig user/password).
     credentials_file: str = ""

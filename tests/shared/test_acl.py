@@ -1,31 +1,34 @@
-"""The documented Zenoh access-control config, enforced by a real router."""
+"""The access control generated from the key space (tapa_shared.acl), enforced by a real router."""
 
 from __future__ import annotations
+
+import stat
 
 import pytest
 
 from tapa_shared import bus, codec, keys, schemas
+from tapa_shared.acl import Credentials
+from tapa_shared.client import Client
 from tapa_shared.config import BusConfig, RouterConfig
-from tapa_shared.errors import TapaError
-from tapatest import ROOT, free_port
-
-USERS = {"gateway": "gw-pass", "planner": "pl-pass", "client": "cl-pass"}
+from tapa_shared.errors import ErrorCode, TapaError
+from tapatest import free_port
 
 
 @pytest.fixture
-def acl_router(tmp_path):
-    creds = tmp_path / "creds.txt"
-    creds.write_text("".join(f"{u}:{p}\n" for u, p in USERS.items()))
+def secured(tmp_path):
     endpoint = f"tcp/127.0.0.1:{free_port()}"
+    creds = Credentials.create(tmp_path / "creds", [endpoint])
     router = bus.open_router(
-        RouterConfig(listen=[endpoint], acl_file=str(ROOT / "docs" / "zenoh-acl.json5"), credentials_file=str(creds))
+        RouterConfig(listen=[endpoint], acl_file=str(creds.acl_file), credentials_file=str(creds.router_file))
     )
-    yield endpoint
+    yield endpoint, creds
     router.close()
 
 
-def _as(user: str, endpoint: str, password: str | None = None) -> BusConfig:
-    return BusConfig(connect=[endpoint], user=user, password=password or USERS[user], connect_timeout_s=3)
+def _as(component: str, secured, password: str | None = None) -> BusConfig:
+    endpoint, creds = secured
+    plain = BusConfig(connect=[endpoint], connect_timeout_s=3)
+    return BusConfig(**{**creds.bus_for(component, plain).__dict__, **({"password": password} if password else {})})
 
 
 def _answer(session, key: str, name: str):
@@ -34,9 +37,25 @@ def _answer(session, key: str, name: str):
     return session.declare_queryable(key, lambda query: query.reply(str(query.key_expr), reply))
 
 
-def test_only_the_gateway_answers_tapa_plan_and_services_serve_their_own_keys(acl_router):
-    gateway = bus.Service("gateway", _as("gateway", acl_router), "g1")
-    impostor = bus.Service("planner", _as("planner", acl_router), "p1")
+def _answers(session, key: str) -> list[str]:
+    try:
+        return [r.message for r in bus.request_stream(session, key, schemas.ScenesRequest(), schemas.ErrorReply, 3)]
+    except TapaError as exc:
+        assert exc.code in (ErrorCode.UNAVAILABLE, ErrorCode.TIMEOUT)
+        return []
+
+
+def test_passwords_are_private_and_every_component_has_one(secured):
+    _, creds = secured
+    for name in keys.COMPONENTS:
+        assert creds.password(name) and stat.S_IMODE((creds.folder / name).stat().st_mode) == 0o600
+    assert len({creds.password(n) for n in keys.COMPONENTS}) == len(keys.COMPONENTS)
+
+
+def test_only_the_owner_answers_its_keys_and_holds_its_token(secured):
+    gateway = bus.Service("gateway", _as("gateway", secured), "g1")
+    impostor = bus.Service("planner", _as("planner", secured), "p1")  # a planner that tries to be the gateway
+    client = bus.open_session(_as("tapa", secured), "client")
     queryables = [  # kept referenced: a dropped queryable may be undeclared
         _answer(gateway.session, keys.GATEWAY_PLAN.key(), "gateway"),
         _answer(impostor.session, keys.GATEWAY_PLAN.key(), "impostor"),
@@ -44,29 +63,18 @@ def test_only_the_gateway_answers_tapa_plan_and_services_serve_their_own_keys(ac
     ]
     gateway.announce()
     impostor.announce()
-    client = bus.open_session(_as("client", acl_router), "client")
+    fake = impostor.session.liveliness().declare_token(keys.alive("gateway", "fake"))
     try:
-        answers = [
-            r.message
-            for r in bus.request_stream(
-                client, keys.GATEWAY_PLAN.key(), schemas.ScenesRequest(), schemas.ErrorReply, timeout=3
-            )
-        ]
-        assert answers == ["gateway"]
-        planner = [
-            r.message
-            for r in bus.request_stream(
-                client, keys.PLANNER_PLAN.key(replica="p1"), schemas.ScenesRequest(), schemas.ErrorReply, timeout=3
-            )
-        ]
-        assert planner == ["planner"]
-        fake = impostor.session.liveliness().declare_token(keys.alive("gateway", "fake"))
+        assert _answers(client, keys.GATEWAY_PLAN.key()) == ["gateway"]
         live = bus.LiveSet(client)
         assert live.wait_for(lambda k: {keys.alive("gateway", "g1"), keys.alive("planner", "p1")} <= k, 5)
         assert keys.alive("gateway", "fake") not in live.keys(), "a planner must not pose as the gateway"
-        fake.undeclare()
         live.close()
+        # The CLI calls the gateway, never the planner itself; the gateway may call the planner.
+        assert _answers(client, keys.PLANNER_PLAN.key(replica="p1")) == []
+        assert _answers(gateway.session, keys.PLANNER_PLAN.key(replica="p1")) == ["planner"]
     finally:
+        fake.undeclare()
         for q in queryables:
             q.undeclare()
         client.close()
@@ -74,23 +82,39 @@ def test_only_the_gateway_answers_tapa_plan_and_services_serve_their_own_keys(ac
         impostor.close()
 
 
-def test_a_client_may_not_serve_anything(acl_router):
-    rogue = bus.Service("client", _as("client", acl_router), "c1")
-    queryable = _answer(rogue.session, keys.SIM_SCENES.key(), "rogue")
-    client = bus.open_session(_as("client", acl_router), "client")
+def test_a_client_may_not_serve_and_calls_only_what_it_declares(secured):
+    sim = bus.Service("sim", _as("sim", secured), "s1")
+    sim.serve(keys.SIM_SCENES, lambda request: schemas.ScenesReply(scenes=[]))
+    rogue = bus.open_session(_as("tapa", secured), "rogue")
+    queryable = _answer(rogue, keys.SIM_TRUTH.key(scene="FloorPlan1"), "rogue")
+    evaluator = bus.open_session(_as("eval", secured), "eval")
     try:
-        with pytest.raises(TapaError):
-            list(
-                bus.request_stream(
-                    client, keys.SIM_SCENES.key(), schemas.ScenesRequest(), schemas.ErrorReply, timeout=2
-                )
-            )
+        assert Client(evaluator, "eval").call(keys.SIM_SCENES, schemas.ScenesRequest()).scenes == []
+        assert _answers(evaluator, keys.SIM_TRUTH.key(scene="FloorPlan1")) == [], "the CLI's user cannot serve"
+        cli = bus.open_session(_as("tapa", secured), "cli")
+        with pytest.raises(TapaError) as info:  # sim.scenes is not among the CLI's calls: the router drops it
+            bus.request(cli, keys.SIM_SCENES.key(), schemas.ScenesRequest(), schemas.ScenesReply, timeout=3)
+        assert info.value.code in (ErrorCode.UNAVAILABLE, ErrorCode.TIMEOUT)
+        cli.close()
     finally:
         queryable.undeclare()
-        client.close()
+        evaluator.close()
         rogue.close()
+        sim.close()
 
 
-def test_a_wrong_password_cannot_join(acl_router):
+def test_credentials_are_only_added_for_their_own_router(secured):
+    endpoint, creds = secured
+    elsewhere = BusConfig(connect=["tcp/127.0.0.1:1"])
+    assert creds.bus_for("tapa", elsewhere) == elsewhere
+    assert creds.bus_for("tapa", BusConfig(connect=[endpoint])).user == "tapa"
+    own_user = BusConfig(connect=[endpoint], user="someone", password="theirs")
+    assert creds.bus_for("tapa", own_user) == own_user
+
+
+def test_no_or_a_wrong_password_cannot_join(secured):
+    endpoint, _ = secured
     with pytest.raises(TapaError):
-        bus.open_session(_as("client", acl_router, password="wrong"), "intruder")
+        bus.open_session(_as("tapa", secured, password="wrong"), "intruder")
+    with pytest.raises(TapaError):
+        bus.open_session(BusConfig(connect=[endpoint], connect_timeout_s=3), "anonymous")

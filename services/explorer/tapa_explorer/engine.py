@@ -10,6 +10,7 @@ with a clear error.
 
 from __future__ import annotations
 
+import logging
 import threading
 import time
 from collections.abc import Callable
@@ -17,6 +18,7 @@ from concurrent.futures import ThreadPoolExecutor, as_completed
 from dataclasses import dataclass, field
 from typing import Any
 
+import msgspec
 import zenoh
 
 from tapa_shared import keys
@@ -46,6 +48,8 @@ from tapa_shared.schemas import (
 from . import fusion, strategies
 from .config import ExplorerConfig
 from .geometry import Point3, locate
+
+log = logging.getLogger("tapa.explorer")
 
 
 @dataclass
@@ -212,6 +216,16 @@ class Exploration:
         )
         t2 = time.perf_counter()
         attempts = 1 + sum(p.stage == "retry" for p in seen)
+        # A replica is another process: what it says is checked like any input. A label outside the
+        # scene's vocabulary (a spoofing or broken replica) never reaches the object list.
+        words = set(self.vocabulary)
+        foreign = sorted({d.label for d in detected.detections} - words)
+        if foreign:
+            log.warning("view %d: replica %s sent labels outside the vocabulary, dropped: %s",
+                        index, detected.replica, ", ".join(foreign))  # fmt: skip
+            detected = msgspec.structs.replace(
+                detected, detections=[d for d in detected.detections if d.label in words]
+            )
         where = locations_of(frame, detected.detections)
         return ViewResult(index, point, pose, frame, detected, attempts, t1 - t0, t2 - t1, where)
 

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import os
 import re
+import shutil
 import signal
 import subprocess
 import sys
@@ -20,7 +21,8 @@ from pathlib import Path
 
 import psutil
 
-from tapa_shared import bus, keys
+from tapa_shared import acl, bus, keys
+from tapa_shared.acl import Credentials
 from tapa_shared.config import BusConfig
 from tapa_shared.errors import ErrorCode, TapaError
 
@@ -59,19 +61,25 @@ class UpResult:
     log: str = ""
 
 
-def default_run_dir() -> Path:
-    return Path(os.environ.get("TAPA_RUN_DIR", ".tapa")).resolve()
-
-
 def _bin(entry: str) -> str:
     program, *args = entry.split()
     path = Path(sys.executable).parent / program
     return " ".join([str(path) if path.exists() else program, *args])
 
 
-def write_procfile(paths: StackPaths) -> None:
-    lines = [f"{name}: exec {_bin(entry)}" for name, entry in SERVICES.items()]
-    paths.procfile.write_text("\n".join(lines) + "\n")
+def write_procfile(paths: StackPaths, creds: Credentials | None) -> None:
+    """One line per process; with ``creds``, the router enforces the ACL and each service logs in as itself."""
+    lines = []
+    for name, entry in SERVICES.items():
+        command = _bin(entry)
+        if creds is not None and name == "router":
+            command += f" --acl {creds.acl_file} --credentials {creds.router_file}"
+        elif creds is not None:
+            command = f"env TAPA_BUS_USER={name} TAPA_BUS_PASSWORD={creds.password(name)} {command}"
+        lines.append(f"{name}: exec {command}")
+    fd = os.open(paths.procfile, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o600)  # it holds the passwords
+    with os.fdopen(fd, "w") as fh:
+        fh.write("\n".join(lines) + "\n")
 
 
 def running_pid(paths: StackPaths) -> int | None:
@@ -128,17 +136,29 @@ def up(
     timeout: float = 180.0,
     run_dir: Path | None = None,
     progress=None,
+    secure: bool = True,
 ) -> UpResult:
-    """Start the stack (``replicas``: {"detector": 2, "planner": 2}) and return once every token is up."""
+    """Start the stack (``replicas``: {"detector": 2, "planner": 2}) and return once every token is up.
+
+    ``secure`` (the default): fresh per-component passwords in the run directory, and a router
+    that lets each component serve only its own keys and call only what it declares
+    (``tapa_shared.acl``); ``tapa`` commands then log in as ``tapa`` from the same directory.
+    """
     unknown = set(replicas or {}) - set(REPLICATED)
     if unknown:
         raise TapaError(ErrorCode.INVALID, f"only {', '.join(REPLICATED)} run as replicas, not {sorted(unknown)}")
     want = expected(replicas or {})
-    paths = StackPaths(run_dir or default_run_dir())
+    paths = StackPaths(run_dir or acl.run_dir())
     paths.run_dir.mkdir(parents=True, exist_ok=True)
     if (pid := running_pid(paths)) is not None:
         raise TapaError(ErrorCode.INVALID, f"a stack is already running (honcho pid {pid}); run 'tapa down' first")
-    write_procfile(paths)
+    folder = paths.run_dir / "credentials"
+    creds = Credentials.create(folder, bus_cfg.connect) if secure else None
+    if creds is None:
+        shutil.rmtree(folder, ignore_errors=True)  # no stale logins for an open stack
+    else:
+        bus_cfg = creds.bus_for("tapa", bus_cfg)
+    write_procfile(paths, creds)
     log = open(paths.log, "wb")
     proc = subprocess.Popen(
         [
@@ -200,7 +220,7 @@ def up(
 
 def down(timeout: float = 10.0, run_dir: Path | None = None) -> bool:
     """Stop the stack: SIGTERM, bounded wait, then SIGKILL of whatever is left. False if none ran."""
-    paths = StackPaths(run_dir or default_run_dir())
+    paths = StackPaths(run_dir or acl.run_dir())
     pid = running_pid(paths)
     if pid is None:
         paths.pid.unlink(missing_ok=True)
@@ -220,6 +240,7 @@ def down(timeout: float = 10.0, run_dir: Path | None = None) -> bool:
             pass
     psutil.wait_procs(alive, timeout=5)
     paths.pid.unlink(missing_ok=True)
+    shutil.rmtree(paths.run_dir / "credentials", ignore_errors=True)  # the next up makes new ones
     return True
 
 

@@ -21,6 +21,7 @@ import msgspec
 from tqdm import tqdm
 
 from tapa_shared import bus, dataflow, keys, plans
+from tapa_shared.acl import local_credentials, run_dir
 from tapa_shared.cli import explore_options, explore_params, load_config
 from tapa_shared.client import Client
 from tapa_shared.config import BusConfig
@@ -44,7 +45,8 @@ CONTEXT = {"help_option_names": ["-h", "--help"]}
 
 
 def _bus(ctx: click.Context) -> BusConfig:
-    return load_config(BusConfig, "bus", ctx.obj.get("config"))
+    """[bus] from the config; logged in as ``tapa`` with the local stack's credentials, if it has any."""
+    return local_credentials().bus_for("tapa", load_config(BusConfig, "bus", ctx.obj.get("config")))
 
 
 def _fail(exc: TapaError) -> None:
@@ -146,14 +148,20 @@ def main(ctx: click.Context, config: str | None, progress: bool) -> None:
     help="Planner replicas (one llama.cpp thread each: about one per core).",
 )
 @click.option("--timeout", default=180.0, show_default=True, help="Seconds to wait for every service.")
+@click.option(
+    "--insecure", is_flag=True, help="No access control: any local process may join the bus and serve any key."
+)
 @click.option("--json", "as_json", is_flag=True, help="Print what came up as JSON.")
 @click.pass_context
-def up(ctx: click.Context, detectors: int, planners: int, timeout: float, as_json: bool) -> None:
-    """Start the router and every service as local processes; return once all are alive."""
+def up(ctx: click.Context, detectors: int, planners: int, timeout: float, insecure: bool, as_json: bool) -> None:
+    """Start the router and every service as local processes; return once all are alive.
+
+    By default the router requires a password per component (fresh ones, in the run directory's
+    credentials/ folder) and lets each serve only its own keys and call only what it declares.
+    """
     replicas = {"detector": detectors, "planner": planners}
     click.echo(
-        f"tapa: starting the stack ({detectors} detector, {planners} planner replica(s)); "
-        f"log in {stack.default_run_dir()}",
+        f"tapa: starting the stack ({detectors} detector, {planners} planner replica(s)); log in {run_dir()}",
         err=True,
     )
     bar = tqdm(total=sum(stack.expected(replicas).values()), desc="services alive", file=sys.stderr, leave=False)
@@ -163,7 +171,15 @@ def up(ctx: click.Context, detectors: int, planners: int, timeout: float, as_jso
         bar.refresh()
 
     try:
-        result = stack.up(_bus(ctx), replicas, timeout, progress=progress)
+        if insecure:
+            click.echo("tapa: WARNING: --insecure: no access control, any local process can serve any key", err=True)
+        result = stack.up(
+            load_config(BusConfig, "bus", ctx.obj.get("config")),
+            replicas,
+            timeout,
+            progress=progress,
+            secure=not insecure,
+        )
     except TapaError as exc:
         bar.close()
         _fail(exc)

@@ -1,0 +1,130 @@
+"""Zenoh access control and credentials generated from the key space's declarations.
+
+Default deny. Each component authenticates with its own name as user and may:
+
+- serve only its own endpoints (``COMPONENTS[name].serves``) and hold only its own liveliness
+  token ``tapa/alive/<name>/*``;
+- query only the endpoints it declares it calls (``COMPONENTS[name].calls``);
+- watch every liveliness token, and receive the replies to its own queries.
+
+So a detector cannot answer ``tapa/plan``, a planner cannot pose as the gateway, and the ``tapa``
+CLI can ask the gateway but not the planner directly. The rules are Zenoh's ``access_control``
+object (see Zenoh's access-control documentation); ``tapa-router --acl FILE --credentials FILE``
+applies them.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import secrets
+from pathlib import Path
+
+from .config import BusConfig
+from .endpoint import Component
+from .keys import COMPONENTS, alive_prefix
+
+_BOTH = ["ingress", "egress"]
+
+
+def access_control(components: dict[str, Component] = COMPONENTS) -> dict:
+    """The ``access_control`` object for a router serving ``components``."""
+    rules = [
+        {"id": "watch", "permission": "allow", "flows": _BOTH, "key_exprs": ["tapa/alive/**"],
+         "messages": ["declare_liveliness_subscriber", "liveliness_query"]},
+        # Replies and tokens may be delivered to anyone (egress); who may send them is below.
+        {"id": "receive", "permission": "allow", "flows": ["egress"], "key_exprs": ["tapa/**"],
+         "messages": ["reply", "liveliness_token"]},
+    ]  # fmt: skip
+    subjects, policies = [], []
+    for c in components.values():
+        own = [f"serve-{c.name}"]
+        served = [e.expr() for e in c.serves]
+        rules.append(
+            {"id": f"serve-{c.name}", "permission": "allow", "flows": _BOTH,
+             "messages": ["liveliness_token", *(["declare_queryable", "reply"] if served else [])],
+             "key_exprs": [alive_prefix(c.name), *served]}
+        )  # fmt: skip
+        if served:  # queries for its endpoints may be forwarded to it
+            rules.append({"id": f"asked-{c.name}", "permission": "allow", "flows": ["egress"],
+                          "messages": ["query"], "key_exprs": served})  # fmt: skip
+            own.append(f"asked-{c.name}")
+        if c.calls:
+            rules.append({"id": f"call-{c.name}", "permission": "allow", "flows": ["ingress"], "messages": ["query"],
+                          "key_exprs": sorted({e.expr() for e in c.calls})})  # fmt: skip
+            own.append(f"call-{c.name}")
+        subjects.append({"id": c.name, "usernames": [c.name]})
+        policies.append({"rules": ["watch", "receive", *own], "subjects": [c.name]})
+    return {"enabled": True, "default_permission": "deny", "rules": rules, "subjects": subjects, "policies": policies}
+
+
+def _private(path: Path, text: str) -> None:
+    fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o600)
+    with os.fdopen(fd, "w") as fh:
+        fh.write(text)
+
+
+def run_dir() -> Path:
+    """The local stack's run directory (``tapa up``): ``$TAPA_RUN_DIR``, else ``.tapa``."""
+    return Path(os.environ.get("TAPA_RUN_DIR", ".tapa")).resolve()
+
+
+def local_credentials() -> Credentials:
+    """The local stack's credentials, ``<run dir>/credentials`` (empty when it runs without them)."""
+    return Credentials(run_dir() / "credentials")
+
+
+class Credentials:
+    """Fresh passwords per component in a folder (``<folder>/<component>``), readable by the owner only.
+
+    Rotating them is writing new ones (``Credentials.create``) and restarting the stack.
+    """
+
+    def __init__(self, folder: Path):
+        self.folder = folder
+
+    @property
+    def router_file(self) -> Path:
+        return self.folder / "router-credentials.txt"
+
+    @property
+    def acl_file(self) -> Path:
+        return self.folder / "acl.json5"
+
+    @property
+    def endpoints_file(self) -> Path:
+        return self.folder / "router-endpoints"
+
+    @classmethod
+    def create(cls, folder: Path, endpoints: list[str], components: dict[str, Component] = COMPONENTS) -> Credentials:
+        """New passwords for a router reached at ``endpoints`` (they are used for that router only)."""
+        folder.mkdir(parents=True, exist_ok=True, mode=0o700)
+        made = cls(folder)
+        _private(made.endpoints_file, "\n".join(endpoints) + "\n")
+        passwords = {name: secrets.token_urlsafe(18) for name in components}
+        for name, password in passwords.items():
+            _private(folder / name, password)
+        _private(made.router_file, "".join(f"{n}:{p}\n" for n, p in passwords.items()))
+        _private(made.acl_file, json.dumps(access_control(components), indent=1))
+        return made
+
+    def password(self, component: str) -> str | None:
+        try:
+            return (self.folder / component).read_text().strip()
+        except FileNotFoundError:
+            return None
+
+    def bus_for(self, component: str, bus: BusConfig) -> BusConfig:
+        """``bus`` logged in as ``component`` when it goes to this stack's router and names no user itself.
+
+        A client with a password cannot join a router without authentication, so credentials are
+        never added for another router (a test's, a remote stack's).
+        """
+        password = self.password(component)
+        try:
+            ours = set(self.endpoints_file.read_text().split())
+        except FileNotFoundError:
+            return bus
+        if bus.user or password is None or not ours & set(bus.connect):
+            return bus
+        return BusConfig(**{**bus.__dict__, "user": component, "password": password})

@@ -269,8 +269,10 @@ class Service:
             raise ValueError(f"{endpoint.name} belongs to {endpoint.owner}; {self.name} cannot serve it")
         route = _Route(endpoint, handler, queue.Queue(maxsize=queue_size))
         self._routes.append(route)
+        # Complete: a query (Zenoh's default target, best matching) then goes to one instance only,
+        # so two explorers or two gateways never both run the same request.
         self._queryables.append(
-            self.session.declare_queryable(self.expr(endpoint), lambda q, r=route: self._accept(r, q))
+            self.session.declare_queryable(self.expr(endpoint), lambda q, r=route: self._accept(r, q), complete=True)
         )
         for n in range(workers):
             t = threading.Thread(target=self._work, args=(route,), name=f"{self.name}:{endpoint.name}:{n}", daemon=True)

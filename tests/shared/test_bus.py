@@ -224,3 +224,22 @@ def test_router_process_stops_promptly_on_sigterm():
         assert proc.wait(5) == 0
     finally:
         proc.kill()
+
+
+def test_two_instances_of_a_service_answer_a_query_once(bus_config, session):
+    """Requests that must run once (an exploration, a plan through the gateway) reach one instance."""
+    asked: list[str] = []
+    services = []
+    for name in ("s1", "s2"):
+        service = bus.Service("sim", bus_config, name)
+        service.serve(keys.SIM_SCENES, lambda req, n=name: asked.append(n) or schemas.ScenesReply(scenes=[]))
+        services.append(service)
+    try:
+        for _ in range(5):
+            replies = list(bus.request_stream(session, keys.SIM_SCENES.key(), schemas.ScenesRequest(),
+                                              schemas.ScenesReply, timeout=5))  # fmt: skip
+            assert len(replies) == 1
+        assert len(asked) == 5
+    finally:
+        for service in services:
+            service.close()

@@ -58,3 +58,16 @@ def test_bad_input_exits_nonzero_with_a_sentence(tmp_path):
     usage = _run("map", "FloorPlan21", "--poses", str(bad_poses), "-o", str(tmp_path / "x.png"))
     assert usage.returncode == 2 and "--poses" in usage.stderr
     assert not (tmp_path / "x.png").exists()
+
+
+def test_a_bad_config_is_a_usage_error_before_any_router_is_needed(tmp_path):
+    """No router runs here: the config is judged first, so the answer is at once and says what is wrong."""
+    import os
+
+    from tapatest import free_port
+
+    for var, value, needle in (("TAPA_SIM_LRU_SIZE", "0", "lru_size"), ("TAPA_SIM_BACKEND", "unity", "backend")):
+        env = {**os.environ, var: value, "TAPA_BUS_CONNECT": f"tcp/127.0.0.1:{free_port()}"}
+        serve = [str(VENV_BIN / "tapa-sim"), "serve"]
+        done = subprocess.run(serve, env=env, capture_output=True, text=True, timeout=20)
+        assert done.returncode == 2 and needle in done.stderr, done.stderr

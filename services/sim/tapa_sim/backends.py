@@ -43,7 +43,5 @@ BACKENDS: dict[str, Callable[[SimConfig], Backend]] = {"builtin": BuiltinBackend
 
 
 def make_backend(config: SimConfig) -> Backend:
-    """The backend that ``config.backend`` names, configured from [sim]."""
-    if config.backend not in BACKENDS:
-        raise ValueError(f"[sim] backend must be one of {', '.join(BACKENDS)}, got {config.backend!r}")
+    """The backend that ``config.backend`` names (``SimConfig`` checked the name), configured from [sim]."""
     return BACKENDS[config.backend](config)

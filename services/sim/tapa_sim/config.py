@@ -9,7 +9,9 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from tapa_shared.config import ServiceConfig
+from tapa_shared.config import ConfigError, ServiceConfig
+
+BACKEND_NAMES = ("builtin", "ai2thor")
 
 
 @dataclass
@@ -31,3 +33,10 @@ class SimConfig(ServiceConfig):
     cache_dir: str = ""  # compact scene cache; empty: $TAPA_SIM_CACHE_DIR or ~/.cache/tapa-sim
     ai2thor_executable: str = ""  # local AI2-THOR build (backend "ai2thor")
     ai2thor_platform: str = ""  # e.g. "CloudRendering" (backend "ai2thor")
+
+    def __post_init__(self) -> None:
+        # ConfigError: a file or variable with a bad value is a usage error (exit 2), found before the bus.
+        if self.backend not in BACKEND_NAMES:
+            raise ConfigError(f"[sim] backend must be one of {', '.join(BACKEND_NAMES)}, got {self.backend!r}")
+        if self.lru_size < 1:
+            raise ConfigError(f"[sim] lru_size must be at least 1, got {self.lru_size}")

@@ -102,8 +102,6 @@ class BuiltinBackend:
 
     def __init__(self, config: SimConfig | None = None):
         self.config = config or SimConfig()
-        if self.config.lru_size < 1:
-            raise ValueError(f"[sim] lru_size must be at least 1, got {self.config.lru_size}")
         self.catalog = catalog(self.config.cache_dir)
         self._loaded: OrderedDict[str, LoadedScene] = OrderedDict()
         self._lock = threading.Lock()

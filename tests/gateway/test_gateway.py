@@ -283,3 +283,33 @@ def _up(url: str) -> bool:
         return httpx.get(f"{url}/healthz", timeout=2).status_code == 200
     except httpx.TransportError:
         return False
+
+
+def test_fifty_clients_waiting_on_plans_do_not_stall_the_other_routes(stack, http):
+    """Waiting clients (?wait=true and SSE) hold no worker thread: with the planner frozen, every
+    other route still answers at once, and once it thaws every client gets its own plan."""
+    import os
+
+    planner = stack.procs.procs["planner"].pid
+    os.killpg(planner, signal.SIGSTOP)
+    results: dict[int, int] = {}
+
+    def wait_for_plan(n: int) -> None:
+        body = {"instruction": f"client {n}: turn on the lamp", "objects": LIVING, "options": {"max_tokens": 24}}
+        params = {"stream": "true"} if n % 5 == 0 else {}
+        with httpx.Client(base_url=stack.url, timeout=600) as c:
+            results[n] = c.post("/v1/plans", json=body, params=params).status_code
+
+    threads = [threading.Thread(target=wait_for_plan, args=(n,)) for n in range(50)]
+    try:
+        for t in threads:
+            t.start()
+        assert wait_until(lambda: len(http.get("/v1/history", params={"limit": 100}).json()) >= 50, 60)
+        # Routes that run on worker threads themselves: they must find one free.
+        assert http.get("/v1/scenes", timeout=10).status_code == 200
+        assert http.get("/healthz", timeout=10).status_code == 200
+    finally:
+        os.killpg(planner, signal.SIGCONT)
+    for t in threads:
+        t.join(600)
+    assert sorted(results) == list(range(50)) and set(results.values()) == {200}

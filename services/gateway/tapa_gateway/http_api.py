@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import hmac
 import re
-from collections.abc import Awaitable, Callable, Iterator
+from collections.abc import AsyncIterator, Awaitable, Callable, Iterator
 from pathlib import Path
 from typing import Any
 
@@ -140,14 +140,14 @@ async def decode_body(request: Request, kind: type, max_bytes: int) -> Any:
     return codec.decode(bytes(data), kind, "json", max_bytes)  # a body without "v" is the current version
 
 
-def _job_events(job: Job) -> Iterator[dict[str, str]]:
-    for event in job.stream():
+async def _job_events(job: Job) -> AsyncIterator[dict[str, str]]:
+    # Async: a client waiting on its stream holds no worker thread (forty such would stall every route).
+    async for event in job.astream():
         yield {"event": event.__class__.__name__, "data": codec.encode(event, "json").decode()}
 
 
 async def _finish(job: Job) -> JSONResponse:
-    final = await run_in_threadpool(job.outcome)
-    return JSONResponse(msgspec.to_builtins(final))
+    return JSONResponse(msgspec.to_builtins(await job.aoutcome()))
 
 
 def _plans(manager: JobManager, config: GatewayConfig) -> APIRouter:
@@ -168,7 +168,10 @@ def _plans(manager: JobManager, config: GatewayConfig) -> APIRouter:
         wait: bool = Query(True, description="Wait for the plan."),
         stream: bool = Query(False, description="Stream progress as server-sent events."),
     ):
-        job = manager.submit(await decode_body(request, GatewayPlanRequest, config.max_request_bytes))
+        # Submitting writes to SQLite (up to its busy timeout): off the event loop.
+        job = await run_in_threadpool(
+            manager.submit, await decode_body(request, GatewayPlanRequest, config.max_request_bytes)
+        )
         if stream:
             return EventSourceResponse(_job_events(job))
         if not wait:
@@ -244,7 +247,8 @@ def _scenes(manager: JobManager, config: GatewayConfig) -> APIRouter:
     )
     async def explore(request: Request, scene: str = SCENE):
         body = await decode_body(request, ExploreBody, config.max_request_bytes)
-        return await _finish(manager.submit(ExploreRequest(scene=scene, strategy=body.strategy, params=body.params)))
+        explore = ExploreRequest(scene=scene, strategy=body.strategy, params=body.params)
+        return await _finish(await run_in_threadpool(manager.submit, explore))
 
     @router.get(
         "/v1/scenes/{scene}/objects",

@@ -8,12 +8,13 @@ Every call out of the gateway goes through the manager's one ``Client``.
 
 from __future__ import annotations
 
+import asyncio
 import logging
 import queue
 import threading
 import time
 import uuid
-from collections.abc import Iterator
+from collections.abc import AsyncIterator, Iterator
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -53,12 +54,51 @@ class Job:
     done: bool = False
     wait_s: float | None = None  # how long a reader waits for the final event (None: for ever)
     _cond: threading.Condition = field(default_factory=threading.Condition)
+    # Readers on an event loop (HTTP waits, SSE) wait on a future, not on a thread of their own.
+    _async_waiters: list[tuple[asyncio.AbstractEventLoop, asyncio.Future]] = field(default_factory=list)
 
     def push(self, event: Event, final: bool = False) -> None:
         with self._cond:
             self.events.append(event)
             self.done = self.done or final
             self._cond.notify_all()
+            waiters, self._async_waiters = self._async_waiters, []
+        for loop, future in waiters:
+            loop.call_soon_threadsafe(lambda f=future: f.done() or f.set_result(None))
+
+    async def astream(self) -> AsyncIterator[Event]:
+        """``stream`` for a coroutine: the same events, and no thread is held while it waits."""
+        loop = asyncio.get_running_loop()
+        deadline = None if self.wait_s is None else loop.time() + self.wait_s
+        seen = 0
+        while True:
+            with self._cond:
+                batch = self.events[seen:]
+                seen = len(self.events)
+                finished = self.done and seen == len(self.events)
+                future = None
+                if not batch and not finished:
+                    future = loop.create_future()
+                    self._async_waiters.append((loop, future))
+            for event in batch:
+                yield event
+            if finished:
+                return
+            if future is not None:
+                left = None if deadline is None else deadline - loop.time()
+                try:
+                    await asyncio.wait_for(future, left)
+                except TimeoutError:
+                    raise TapaError(ErrorCode.TIMEOUT, f"job {self.id} did not finish in time") from None
+
+    async def aoutcome(self) -> GatewayPlanReply | ExploreReply:
+        """``outcome`` for a coroutine."""
+        final = None
+        async for final in self.astream():  # noqa: B007 - the last event is the outcome
+            pass
+        if isinstance(final, ErrorReply):
+            raise TapaError(final.code, final.message, final.details)
+        return final
 
     def stream(self, timeout: float | None = None) -> Iterator[Event]:
         """Every event of this job from the first, blocking until the final one (``timeout``: ``wait_s``)."""

@@ -93,3 +93,47 @@ def test_web_page_plans_in_a_real_browser(stack, tmp_path):
         page.screenshot(path=str(ARTIFACTS / "web_page.png"), full_page=True)
         browser.close()
     assert (ARTIFACTS / "web_page.png").stat().st_size > 10_000
+
+
+@pytest.mark.skipif(not shutil.which(CHROMIUM), reason="make test installs Debian's chromium")
+def test_web_page_asks_for_the_api_token_and_sends_it(stack, tmp_path):
+    """A gateway that requires a token: the page asks for it, then plans with it (fetch, images, events)."""
+    from playwright.sync_api import expect, sync_playwright
+
+    from tapatest import free_port, wait_until
+
+    port = free_port()
+    env = {
+        **stack.env,
+        "TAPA_GATEWAY_API_TOKEN": "s3cret",
+        "TAPA_GATEWAY_HTTP_PORT": str(port),
+        "TAPA_GATEWAY_DB_PATH": str(tmp_path / "guarded.sqlite3"),
+    }
+    stack.procs.start("guarded-web", [str(VENV_BIN / "tapa-gateway"), "serve", "--id", "guarded-web"], env)
+    url = f"http://127.0.0.1:{port}"
+    try:
+        assert wait_until(lambda: _healthy(url), 60)
+        with sync_playwright() as p:
+            browser = p.chromium.launch(executable_path=CHROMIUM, args=BROWSER_ARGS)
+            page = browser.new_page()
+            page.goto(url)
+            expect(page.locator("#token-box")).to_be_visible(timeout=30_000)  # /v1/scenes answered 401
+            page.fill("#token", "s3cret")
+            page.press("#token", "Enter")
+            expect(page.locator("#scene option[value=FloorPlan201]")).to_have_count(1, timeout=30_000)
+            page.select_option("#scene", "FloorPlan201")
+            page.click("#submit")
+            expect(page.locator("#plan li").first).to_be_visible(timeout=600_000)
+            expect(page.locator("#map")).to_be_visible(timeout=30_000)
+            page.wait_for_function("document.getElementById('map').naturalWidth > 0", timeout=30_000)
+            assert page.locator("#error").is_hidden()
+            browser.close()
+    finally:
+        stack.procs.stop("guarded-web")
+
+
+def _healthy(url: str) -> bool:
+    try:
+        return httpx.get(f"{url}/healthz", timeout=2).status_code == 200
+    except httpx.TransportError:
+        return False

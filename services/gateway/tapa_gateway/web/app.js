@@ -3,11 +3,54 @@
 const $ = (id) => document.getElementById(id);
 let current = null;
 
+// The API token (when the gateway requires one) is kept for this tab only and sent on every call:
+// images and the event stream are fetched too, since <img> and EventSource cannot send headers.
+function authHeaders(extra = {}) {
+  const token = sessionStorage.getItem("tapa-token");
+  return token ? { ...extra, Authorization: `Bearer ${token}` } : extra;
+}
+
+function askForToken() { $("token-box").hidden = false; $("token").focus(); }
+
+async function request(path, options = {}) {
+  const response = await fetch(path, { ...options, headers: authHeaders(options.headers) });
+  if (response.status === 401) askForToken();
+  return response;
+}
+
 async function api(path, options = {}) {
-  const response = await fetch(path, options);
+  const response = await request(path, options);
   const body = await response.json().catch(() => ({}));
   if (!response.ok) throw new Error(`${body.code || response.status}: ${body.message || response.statusText}`);
   return body;
+}
+
+async function showImage(img, path) {
+  const response = await request(path);
+  if (response.ok) img.src = URL.createObjectURL(await response.blob());
+}
+
+// Server-sent events over fetch (with the token): calls on(eventName, data) for each event.
+async function events(path, on) {
+  const response = await request(path, { headers: { Accept: "text/event-stream" } });
+  if (!response.ok) throw new Error(`${response.status}: the event stream was refused`);
+  const reader = response.body.pipeThrough(new TextDecoderStream()).getReader();
+  let buffer = "";
+  for (;;) {
+    const { value, done } = await reader.read();
+    if (done) return;
+    buffer += value.replace(/\r\n/g, "\n");
+    let end;
+    while ((end = buffer.indexOf("\n\n")) >= 0) {
+      const block = buffer.slice(0, end); buffer = buffer.slice(end + 2);
+      let name = "message", data = "";
+      for (const line of block.split("\n")) {
+        if (line.startsWith("event:")) name = line.slice(6).trim();
+        else if (line.startsWith("data:")) data += line.slice(5).trim();
+      }
+      if (data && on(name, JSON.parse(data)) === false) { reader.cancel(); return; }
+    }
+  }
 }
 
 function showError(message) { const el = $("error"); el.textContent = message; el.hidden = !message; }
@@ -16,7 +59,7 @@ async function loadScenes() {
   try {
     const reply = await api("/v1/scenes");
     const select = $("scene");
-    select.innerHTML = "";
+    select.replaceChildren();
     for (const s of reply.scenes) {
       const option = document.createElement("option");
       option.value = s.scene; option.textContent = `${s.scene} — ${s.room}`;
@@ -35,13 +78,20 @@ async function loadHealth() {
 }
 
 function setProgress(event) {
-  const bar = event.total ? `<progress max="${event.total}" value="${event.done}"></progress>` : "";
-  $("progress").innerHTML = `${bar}${event.stage}${event.total ? ` ${event.done}/${event.total}` : ""} ${event.message || ""}`;
+  // Built from nodes, never from markup: a message is text from a service, not HTML.
+  const box = $("progress");
+  box.replaceChildren();
+  if (event.total) {
+    const bar = document.createElement("progress");
+    bar.max = event.total; bar.value = event.done;
+    box.appendChild(bar);
+  }
+  box.append(`${event.stage}${event.total ? ` ${event.done}/${event.total}` : ""} ${event.message || ""}`);
 }
 
 function renderPlan(reply) {
   const list = $("plan");
-  list.innerHTML = "";
+  list.replaceChildren();
   for (const step of reply.plan.steps) {
     const li = document.createElement("li");
     const action = document.createElement("span"); action.className = "action"; action.textContent = step.action;
@@ -59,7 +109,7 @@ async function renderObjects(scene, objects) {
   let truth = null;
   try { truth = (await api(`/v1/scenes/${scene}/truth`)).types; } catch (err) { truth = null; }
   const list = $("objects");
-  list.innerHTML = "";
+  list.replaceChildren();
   const detected = new Set(objects);
   const add = (name, cls) => { const li = document.createElement("li"); li.textContent = name; li.className = cls; list.appendChild(li); };
   for (const name of objects) add(name, !truth || truth.includes(name) ? "ok" : "fp");
@@ -69,14 +119,14 @@ async function renderObjects(scene, objects) {
 
 function renderViews(scene, poses) {
   const box = $("views");
-  box.innerHTML = "";
+  box.replaceChildren();
   const shown = poses.slice(0, 48);
   for (const p of shown) {
     const fig = document.createElement("figure");
     const img = document.createElement("img");
     img.loading = "lazy";
     img.alt = `view at x=${p.x} z=${p.z} rotation ${p.rotation}`;
-    img.src = `/v1/scenes/${scene}/view.jpg?x=${p.x}&z=${p.z}&rotation=${p.rotation}&horizon=${p.horizon}`;
+    showImage(img, `/v1/scenes/${scene}/view.jpg?x=${p.x}&z=${p.z}&rotation=${p.rotation}&horizon=${p.horizon}`);
     const cap = document.createElement("figcaption");
     cap.textContent = `(${p.x.toFixed(2)}, ${p.z.toFixed(2)}) ${Math.round(p.rotation)}°`;
     fig.append(img, cap);
@@ -89,17 +139,25 @@ async function renderScene(scene) {
   try {
     const stored = await api(`/v1/scenes/${scene}/objects`);
     const img = $("map");
-    img.src = `/v1/scenes/${scene}/map.png?t=${stored.created_at}`;
+    await showImage(img, `/v1/scenes/${scene}/map.png?t=${stored.created_at}`);
     img.hidden = false;
     renderViews(scene, stored.poses || []);
   } catch (err) { /* objects given directly: no exploration to show */ }
+}
+
+async function finished(scene, reply) {
+  $("progress").textContent = "done";
+  renderPlan(reply);
+  await renderObjects(scene, reply.objects);
+  await renderScene(scene);
+  $("submit").disabled = false;
 }
 
 async function submit(event) {
   event.preventDefault();
   showError("");
   $("submit").disabled = true;
-  $("plan").innerHTML = "";
+  $("plan").replaceChildren();
   $("plan-meta").textContent = "";
   const scene = $("scene").value;
   const body = {
@@ -111,25 +169,17 @@ async function submit(event) {
       method: "POST", headers: { "Content-Type": "application/json" }, body: JSON.stringify(body),
     });
     current = accepted.id;
-    const source = new EventSource(accepted.links.events);
-    source.addEventListener("Progress", (e) => setProgress(JSON.parse(e.data)));
-    source.addEventListener("GatewayPlanReply", async (e) => {
-      source.close();
-      const reply = JSON.parse(e.data);
-      $("progress").textContent = "done";
-      renderPlan(reply);
-      await renderObjects(scene, reply.objects);
-      await renderScene(scene);
-      $("submit").disabled = false;
+    await events(accepted.links.events, (name, data) => {
+      if (name === "Progress") { setProgress(data); return true; }
+      if (name === "GatewayPlanReply") { finished(scene, data); return false; }
+      if (name === "ErrorReply") {
+        showError(`${data.code}: ${data.message}`);
+        $("progress").textContent = "";
+        $("submit").disabled = false;
+        return false;
+      }
+      return true;
     });
-    source.addEventListener("ErrorReply", (e) => {
-      source.close();
-      const err = JSON.parse(e.data);
-      showError(`${err.code}: ${err.message}`);
-      $("progress").textContent = "";
-      $("submit").disabled = false;
-    });
-    source.onerror = () => { if (source.readyState === EventSource.CLOSED) $("submit").disabled = false; };
   } catch (err) {
     showError(err.message);
     $("submit").disabled = false;
@@ -137,6 +187,12 @@ async function submit(event) {
 }
 
 $("plan-form").addEventListener("submit", submit);
+$("token").value = sessionStorage.getItem("tapa-token") || "";
+$("token").addEventListener("change", () => {
+  sessionStorage.setItem("tapa-token", $("token").value.trim());
+  showError("");
+  loadScenes();
+});
 loadScenes();
 loadHealth();
 setInterval(loadHealth, 10000);

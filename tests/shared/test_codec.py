@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import msgspec
 import pytest
 from hypothesis import given
 from hypothesis import strategies as st
@@ -48,28 +47,6 @@ def test_plan_reply_round_trips_through_stream_union(steps):
     assert codec.decode(codec.encode(progress), schemas.PlanStream) == progress
 
 
-@given(data=st.binary(max_size=200))
-def test_random_bytes_never_crash(data):
-    try:
-        codec.decode(data, schemas.GatewayPlanRequest)
-    except TapaError as exc:
-        assert exc.code in (ErrorCode.MALFORMED, ErrorCode.INVALID, ErrorCode.VERSION)
-
-
-@given(
-    value=st.recursive(
-        st.none() | st.booleans() | st.integers(-(2**63), 2**64 - 1) | st.text(max_size=10),
-        lambda c: st.lists(c, max_size=4) | st.dictionaries(st.text(max_size=8), c, max_size=4),
-    )
-)
-def test_arbitrary_msgpack_values_are_rejected_with_a_code(value):
-    data = msgspec.msgpack.encode(value)
-    try:
-        codec.decode(data, schemas.FrameRequest)
-    except TapaError as exc:
-        assert exc.code in (ErrorCode.INVALID, ErrorCode.VERSION)
-
-
 def _decode_error(data: bytes, kind=schemas.PlanRequest, **kw) -> TapaError:
     with pytest.raises(TapaError) as info:
         codec.decode(data, kind, **kw)
@@ -103,19 +80,6 @@ def test_no_encoding_and_a_json_object_is_json():
     assert codec.format_of("zenoh/bytes", b"{}") == "json"
     assert codec.format_of("", codec.encode({"v": 1})) == "msgpack"
     assert codec.format_of("application/msgpack", b"{}") == "msgpack"
-
-
-@pytest.mark.parametrize("fmt", ["msgpack", "json"])
-def test_deep_nesting_is_malformed_not_a_crash(fmt):
-    # {"objects": [[[...]]]}: the envelope skips the field, the message decodes it.
-    deep = b'{"objects": ' + b"[" * 50_000 + b"]" * 50_000 + b"}" if fmt == "json" else (
-        b"\x81\xa7objects" + b"\x91" * 100_000 + b"\xc0")  # fmt: skip
-    assert _decode_error(deep, fmt=fmt).code in (ErrorCode.MALFORMED, ErrorCode.INVALID)
-
-
-def test_bad_utf8_in_a_msgpack_string_is_malformed():
-    bad = b"\x82\xabinstruction\xa2\xff\xfe\xa7objects\x90"  # {"instruction": <2 bad bytes>, "objects": []}
-    assert _decode_error(bad).code == ErrorCode.MALFORMED
 
 
 def test_missing_field_is_named():

@@ -1,0 +1,134 @@
+"""Fuzzing every queryable over the bus and every HTTP operation, against a real stack.
+
+Sized for ``make test`` by default; ``make fuzz`` runs the same tests long (``TAPA_FUZZ_EXAMPLES``
+messages per queryable, ``TAPA_FUZZ_HTTP_EXAMPLES`` schemathesis examples per operation) and,
+with ``TAPA_FUZZ_REPORT`` set, counts every outcome into that JSON file instead of stopping at
+the first bad one.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import time
+from collections import Counter
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+import pytest
+from faulttest import NO_REPLY, ask, key_of, payloads
+from hypothesis import HealthCheck, Phase, given, settings
+
+from tapa_shared import keys
+from tapa_shared.endpoint import Endpoint
+from tapatest import VENV_BIN
+
+EXAMPLES = int(os.environ.get("TAPA_FUZZ_EXAMPLES", "40"))
+HTTP_EXAMPLES = int(os.environ.get("TAPA_FUZZ_HTTP_EXAMPLES", "5"))
+REPORT = os.environ.get("TAPA_FUZZ_REPORT", "")
+# Outcomes that are bugs: a handler that raised, a query nobody answered.
+BAD = ("internal", NO_REPLY)
+# Each message needs a round trip; a valid one (rare) starts real work, a plan at most a minute.
+BUS_TIMEOUT_S = 600 + EXAMPLES * 2
+
+
+@pytest.fixture(scope="module")
+def report() -> Iterator[dict[str, Any]]:
+    found: dict[str, Any] = {"bus": {}, "http": {}}
+    yield found
+    if REPORT:
+        bus = found["bus"]
+        found["totals"] = {
+            "queryables": len(bus),
+            "messages": sum(sum(c.values()) for c in bus.values()),
+            "internal": sum(c.get("internal", 0) for c in bus.values()),
+            "no_reply": sum(c.get(NO_REPLY, 0) for c in bus.values()),
+            "crashes": sum(c.get("crashed", 0) for c in bus.values()),
+            "http_requests": found["http"].get("requests", 0),
+            "http_500": found["http"].get("status_500", 0),
+            "http_failures": found["http"].get("failures", 0),
+        }
+        found["settings"] = {"messages_per_queryable": EXAMPLES, "http_examples_per_operation": HTTP_EXAMPLES}
+        Path(REPORT).parent.mkdir(parents=True, exist_ok=True)
+        Path(REPORT).write_text(json.dumps(found, indent=2, sort_keys=True) + "\n")
+
+
+@pytest.mark.timeout(BUS_TIMEOUT_S)
+@pytest.mark.parametrize("endpoint", keys.ENDPOINTS, ids=lambda e: e.name)
+def test_fuzzed_messages_are_answered_and_never_internal(fault_stack, fault_client, endpoint: Endpoint, report):
+    key = key_of(endpoint, fault_client)
+    outcomes: Counter[str] = Counter()
+
+    # Long runs count (no shrinking, no stop at the first bad one); make test stops and shrinks.
+    @settings(
+        max_examples=EXAMPLES,
+        deadline=None,
+        database=None,
+        derandomize=not REPORT,
+        suppress_health_check=list(HealthCheck),
+        phases=[Phase.generate] if REPORT else list(Phase),
+    )
+    @given(payload=payloads(endpoint.request))
+    def one(payload: tuple[bytes, str | None]) -> None:
+        outcome = ask(fault_client, key, *payload)
+        outcomes[outcome] += 1
+        assert REPORT or outcome not in BAD, f"{endpoint.name}: {outcome} for {payload[0][:200]!r} ({payload[1]})"
+
+    one()
+    alive = {name: proc.poll() is None for name, proc in fault_stack.procs.procs.items()}
+    if not all(alive.values()):
+        outcomes["crashed"] += 1
+    report["bus"][endpoint.name] = dict(outcomes)
+    assert all(alive.values()), f"a process died: {alive}"
+    assert not any(outcomes[b] for b in BAD), dict(outcomes)
+    # The service still does its job: a well-formed query after the storm gets an answer, not silence.
+    assert ask(fault_client, key, b"{}", "application/json") != NO_REPLY
+
+
+@pytest.mark.timeout(900 + HTTP_EXAMPLES * 30)
+def test_schemathesis_positive_and_negative_data_find_no_server_errors(fault_stack, tmp_path, report):
+    har = tmp_path / "http.har"
+    started = time.monotonic()
+    out = subprocess.run(
+        [
+            str(VENV_BIN / "schemathesis"),
+            "run",
+            f"{fault_stack.url}/openapi.json",
+            "--mode",
+            "all",
+            "--max-examples",
+            str(HTTP_EXAMPLES),
+            "--seed",
+            "1",
+            "--request-timeout",
+            "120",
+            "--checks",
+            "all",
+            # Schemathesis cannot know that a request for a scene it made up is rightly a 404, nor that
+            # a plan id it made up exists nowhere: those checks need links the API does not declare.
+            "--exclude-checks",
+            "use_after_free,ensure_resource_availability,ignored_auth,object_level_authorization",
+            "--report",
+            "har",
+            "--report-har-path",
+            str(har),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=800 + HTTP_EXAMPLES * 30,
+    )
+    entries = json.loads(har.read_text())["log"]["entries"] if har.exists() else []
+    statuses = Counter(e["response"]["status"] for e in entries)
+    report["http"] = {
+        "requests": len(entries),
+        "status_500": sum(n for s, n in statuses.items() if s >= 500 and s not in (503, 504)),
+        "statuses": {str(s): n for s, n in sorted(statuses.items())},
+        "failures": 0 if out.returncode == 0 else 1,
+        "seconds": round(time.monotonic() - started, 1),
+        "summary": out.stdout[-3000:],
+    }
+    assert entries, out.stdout[-3000:] + out.stderr[-2000:]
+    assert report["http"]["status_500"] == 0, statuses
+    assert out.returncode == 0, out.stdout[-6000:] + out.stderr[-2000:]

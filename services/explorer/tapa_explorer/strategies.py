@@ -7,11 +7,19 @@ seed. ``views`` then turns points into poses: 360 / D rotations by the unit angl
 * random: a seeded sample of N % of the grid points (at least one);
 * centre: the reachable point nearest the centroid of the reachable area;
 * blockwise: K-means (seeded) over the reachable points for K = 1..max_k, K chosen at the
-  elbow of the WCSS curve, each centroid snapped to its nearest reachable point (distinct).
+  elbow of the WCSS curve, each centroid snapped to its nearest reachable point (distinct);
+* coverage (not in the paper): views planned to see the room's surfaces with few images, from
+  the reachable grid alone. The grid cells next to reachable ones that are not reachable
+  themselves (furniture, counters, walls, objects on the floor) are the *surface*; a candidate
+  view is a reachable point with a heading (a multiple of D) and sees the surface cells within
+  its horizontal field of view and ``COVER_RANGE`` metres whose line of sight crosses only free
+  cells. Greedy set cover picks the view that sees the most cells not seen yet, until the best
+  adds under ``COVER_STOP`` of the surface any view can see. Only the chosen headings are taken.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -19,7 +27,16 @@ import numpy as np
 from tapa_shared.errors import ErrorCode, TapaError
 from tapa_shared.schemas import ExploreParams, Pose
 
+from .config import ExplorerConfig
+
 Points = np.ndarray  # n × 2 (x, z)
+
+# Coverage: what a view is assumed to see. The sim renders at the explorer's vertical field of
+# view; the range is where a small object still covers the detector's minimum area.
+VERTICAL_FOV = ExplorerConfig.fov
+COVER_RANGE = 3.0  # metres from the standing point to a surface cell's centre
+SURFACE_DEPTH = 0.25  # metres of furniture beyond the free floor's edge that a view can see over
+COVER_STOP = 0.02  # stop when the best next view adds less than this share of the seeable surface
 
 
 @dataclass
@@ -27,6 +44,9 @@ class Selection:
     points: Points  # chosen standing points, each one of the reachable points
     k: int = 0  # block-wise only
     wcss: list[float] = field(default_factory=list)  # block-wise only: WCSS for K = 1..len(wcss)
+    headings: list[list[float]] | None = None  # rotations per point (coverage); None: every turn by D
+    surface: Points | None = None  # coverage only: centres (x, z) of every surface cell
+    covered: Points | None = None  # coverage only: centres of the surface cells the chosen views see
 
 
 def check_params(strategy: str, params: ExploreParams) -> None:
@@ -97,7 +117,119 @@ def blockwise(points: Points, params: ExploreParams) -> Selection:
     return Selection(points=points[snapped], k=k, wcss=wcss)
 
 
-STRATEGIES = {"traversal": traversal, "random": random_points, "centre": centre, "blockwise": blockwise}
+def horizontal_fov(params: ExploreParams) -> float:
+    """Degrees across the image's width: the vertical field of view widened by the aspect ratio."""
+    half = math.radians(VERTICAL_FOV) / 2
+    return math.degrees(2 * math.atan(math.tan(half) * params.width / params.height))
+
+
+@dataclass
+class Surface:
+    """The reachable points on their lattice, and the cells next to them that the agent cannot enter."""
+
+    origin: np.ndarray  # (x, z) of lattice cell (0, 0)
+    grid: float
+    free: np.ndarray  # bool per lattice cell: reachable
+    cells: np.ndarray  # m × 2 lattice indices of the surface cells
+
+    def centres(self, cells: np.ndarray) -> Points:
+        return self.origin + cells * self.grid
+
+
+def surface_of(points: Points, grid: float) -> Surface:
+    """Cells within ``SURFACE_DEPTH`` of a reachable one that are not reachable themselves.
+
+    The lattice is that much wider than the reachable area on every side, so walls by the free
+    floor count; a counter's or a table's top is deeper than its edge, hence the depth.
+    """
+    reach = max(1, int(round(SURFACE_DEPTH / grid)))
+    origin = points.min(axis=0) - reach * grid
+    index = np.rint((points - origin) / grid).astype(int)
+    free = np.zeros(tuple(index.max(axis=0) + reach + 1), dtype=bool)
+    free[index[:, 0], index[:, 1]] = True
+    padded = np.pad(free, reach)
+    near = np.zeros_like(free)
+    for dx in range(2 * reach + 1):  # square neighbourhood: a diagonal neighbour is as near a view
+        for dz in range(2 * reach + 1):
+            near |= padded[dx : dx + free.shape[0], dz : dz + free.shape[1]]
+    return Surface(origin=origin, grid=grid, free=free, cells=np.argwhere(near & ~free))
+
+
+def sightlines(surface: Surface, points: Points) -> np.ndarray:
+    """n × m bool: surface cell j is within ``COVER_RANGE`` of point i and nothing blocks the way.
+
+    The segment is sampled every third of a cell; it must cross free cells only, but for its last
+    ``SURFACE_DEPTH`` metres: the camera looks down over the near edge of what it looks at.
+    """
+    targets = surface.centres(surface.cells)
+    delta = targets[None, :, :] - points[:, None, :]  # n × m × 2
+    length = np.linalg.norm(delta, axis=-1)
+    steps = int(math.ceil(3 * COVER_RANGE / surface.grid)) + 1
+    t = np.linspace(0.0, 1.0, steps)
+    samples = points[:, None, None, :] + delta[:, :, None, :] * t[None, None, :, None]  # n × m × s × 2
+    index = np.rint((samples - surface.origin) / surface.grid).astype(int)
+    inside = np.all((index >= 0) & (index < surface.free.shape), axis=-1)
+    clipped = np.clip(index, 0, np.array(surface.free.shape) - 1)
+    free = inside & surface.free[clipped[..., 0], clipped[..., 1]]
+    last = (1.0 - t)[None, None, :] * length[:, :, None] <= SURFACE_DEPTH + surface.grid / 2
+    return np.all(free | last, axis=-1) & (length <= COVER_RANGE)
+
+
+def view_cover(surface: Surface, points: Points, params: ExploreParams) -> np.ndarray:
+    """(n · 360/D) × m bool: what each candidate view (point i, turn t at row i · turns + t) sees."""
+    turns = 360 // params.rotation
+    targets = surface.centres(surface.cells)
+    delta = targets[None, :, :] - points[:, None, :]
+    bearing = np.degrees(np.arctan2(delta[..., 0], delta[..., 1]))  # rotation 0 looks along +z, 90 along +x
+    headings = np.arange(turns) * params.rotation
+    off = (bearing[:, None, :] - headings[None, :, None] + 180.0) % 360.0 - 180.0  # n × turns × m
+    within = np.abs(off) <= horizontal_fov(params) / 2
+    return (within & sightlines(surface, points)[:, None, :]).reshape(len(points) * turns, -1)
+
+
+def greedy_cover(cover: np.ndarray, stop: float) -> list[int]:
+    """Rows chosen one at a time, each the one adding the most columns not covered yet (lowest row on ties).
+
+    Stops when the best row adds fewer than ``stop`` × (columns any row covers), or nothing.
+    """
+    reachable = cover.any(axis=0)
+    least = max(1.0, stop * reachable.sum())
+    left = reachable.copy()
+    chosen: list[int] = []
+    while left.any():
+        gains = cover[:, left].sum(axis=1)
+        best = int(np.argmax(gains))
+        if gains[best] < least:
+            break
+        chosen.append(best)
+        left &= ~cover[best]
+    return chosen
+
+
+def coverage(points: Points, params: ExploreParams) -> Selection:
+    surface = surface_of(points, params.grid)
+    cover = view_cover(surface, points, params)
+    chosen = greedy_cover(cover, COVER_STOP)
+    turns = 360 // params.rotation
+    at: dict[int, list[float]] = {}
+    for row in sorted(chosen):
+        at.setdefault(row // turns, []).append(float((row % turns) * params.rotation))
+    seen = cover[chosen].any(axis=0) if chosen else np.zeros(len(surface.cells), dtype=bool)
+    return Selection(
+        points=points[list(at)],
+        headings=list(at.values()),
+        surface=surface.centres(surface.cells),
+        covered=surface.centres(surface.cells[seen]),
+    )
+
+
+STRATEGIES = {
+    "traversal": traversal,
+    "random": random_points,
+    "centre": centre,
+    "blockwise": blockwise,
+    "coverage": coverage,
+}
 
 
 def select(strategy: str, positions: list[tuple[float, float]], params: ExploreParams) -> Selection:
@@ -107,11 +239,12 @@ def select(strategy: str, positions: list[tuple[float, float]], params: ExploreP
     return STRATEGIES[strategy](np.asarray(positions, dtype=float).reshape(-1, 2), params)
 
 
-def views(points: Points, params: ExploreParams) -> list[tuple[int, Pose]]:
-    """(point index, pose) for every view: 360 / D rotations at each point, at the configured horizon."""
-    turns = 360 // params.rotation
+def views(points: Points, params: ExploreParams, headings: list[list[float]] | None = None) -> list[tuple[int, Pose]]:
+    """(point index, pose) for every view at the configured horizon: at each point the rotations
+    ``headings`` gives for it, or (None) the 360 / D turns by the unit angle."""
+    every = [float(t * params.rotation) for t in range(360 // params.rotation)]
     return [
-        (i, Pose(x=float(x), z=float(z), rotation=float(t * params.rotation), horizon=params.horizon))
+        (i, Pose(x=float(x), z=float(z), rotation=rotation, horizon=params.horizon))
         for i, (x, z) in enumerate(points)
-        for t in range(turns)
+        for rotation in (every if headings is None else headings[i])
     ]

@@ -230,7 +230,8 @@ def main() -> None:
     "--objects",
     default="truth",
     show_default=True,
-    help="What the planner is shown: truth | none | explore:<traversal|random|centre|blockwise>[:k=v,...] | file:PATH.",
+    help="What the planner is shown: truth | none | explore:<strategy>[:k=v,...] | file:PATH "
+    "(strategies: traversal, random, centre, blockwise, coverage).",
 )
 @click.option(
     "--planner",

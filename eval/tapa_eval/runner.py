@@ -34,7 +34,7 @@ if TYPE_CHECKING:  # planners pull in httpx: keep `tapa --help` quick
 
 SCHEMA = "tapa-eval/1"
 ROOMS = ("Kitchen", "LivingRoom", "Bedroom", "Bathroom")
-STRATEGIES = ("traversal", "random", "centre", "blockwise")
+STRATEGIES = ("traversal", "random", "centre", "blockwise", "coverage")
 # Errors after which no later task can succeed either: stop the run instead of failing every task.
 FATAL_CODES = (ErrorCode.UNAVAILABLE,)
 

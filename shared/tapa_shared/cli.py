@@ -120,7 +120,7 @@ def explore_options(f: Callable) -> Callable:
         type=click.Choice(typing.get_args(Strategy)),
         default="blockwise",
         show_default=True,
-        help="Where the robot stands (the paper's Table 2).",
+        help="Where the robot stands: the paper's four (Table 2), or coverage (views planned to see the surfaces).",
     )(f)
 
 

@@ -215,7 +215,7 @@ class DetectReply(Message):
 
 # --- explorer --------------------------------------------------------------------------
 
-Strategy = Literal["traversal", "random", "centre", "blockwise"]
+Strategy = Literal["traversal", "random", "centre", "blockwise", "coverage"]
 
 
 class ExploreParams(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):

@@ -59,7 +59,9 @@ class Client:
     def live(self) -> LiveSet:
         with self._live_lock:
             if self._live is None:
-                raise TapaError(ErrorCode.INTERNAL, "this Client is closed")
+                # Closed by a service shutting down while a handler still runs: for whoever asked, that
+                # service is going away (a retry elsewhere may help), not a bug to report as internal.
+                raise TapaError(ErrorCode.UNAVAILABLE, f"{self.component.name} is shutting down (its Client is closed)")
             return self._live
 
     def instances(self, service: str) -> list[str]:

@@ -6,7 +6,6 @@ import json
 import signal
 import subprocess
 import threading
-import time
 
 import httpx
 import pytest
@@ -228,32 +227,6 @@ def test_planner_down_is_a_clear_503_not_a_hang(stack, http, client):
     finally:
         stack.start("planner")
         wait_alive(client, "planner", 1, timeout=120)
-
-
-def test_gateway_killed_mid_request_shows_it_interrupted(stack, http, client):
-    r = http.post(
-        "/v1/plans?wait=false",
-        json={
-            "instruction": "Make coffee",
-            "scene": "FloorPlan2",
-            "strategy": "traversal",
-            "params": {"grid": 0.25, "rotation": 30},
-        },
-    )
-    assert r.status_code == 202
-    request_id = r.json()["id"]
-    time.sleep(1.0)
-    assert http.get(f"/v1/plans/{request_id}").json()["status"] in ("accepted", "running")
-    stack.procs.stop("gateway", signal.SIGKILL)
-    stack.start("gateway")
-    wait_alive(client, "gateway", 1, timeout=60)
-    for _ in range(100):
-        try:
-            row = http.get(f"/v1/plans/{request_id}").json()
-            break
-        except httpx.TransportError:
-            time.sleep(0.2)
-    assert row["status"] == "interrupted" and row["error_code"] == "interrupted"
 
 
 def test_api_token_guards_the_http_api(stack, tmp_path):

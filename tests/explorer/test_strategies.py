@@ -37,9 +37,12 @@ def test_every_strategy_stands_on_reachable_points(reachable, scene):
         chosen = strategies.select(name, coarse, params)
         assert len(chosen.points) >= 1
         assert _is_subset(chosen.points, coarse), name
-        poses = strategies.views(chosen.points, params)
-        assert len(poses) == 6 * len(chosen.points)
-        assert {p.rotation for _, p in poses} == {0, 60, 120, 180, 240, 300}
+        poses = strategies.views(chosen.points, params, chosen.headings)
+        if chosen.headings is None:  # the paper's four: every turn by D at each point
+            assert len(poses) == 6 * len(chosen.points)
+            assert {p.rotation for _, p in poses} == {0, 60, 120, 180, 240, 300}
+        else:
+            assert {p.rotation for _, p in poses} <= {0, 60, 120, 180, 240, 300}
         assert all(p.horizon == params.horizon for _, p in poses)
 
 
@@ -109,3 +112,120 @@ def test_no_reachable_point_is_a_clear_error():
     with pytest.raises(TapaError, match="no reachable point") as info:
         strategies.select("centre", [], ExploreParams())
     assert info.value.code == ErrorCode.UNREACHABLE
+
+
+# --- coverage ---------------------------------------------------------------------------------
+
+
+def _coverage_views(positions, params):
+    chosen = strategies.select("coverage", positions, params)
+    return chosen, strategies.views(chosen.points, params, chosen.headings)
+
+
+@pytest.mark.parametrize("scene", SCENES)
+def test_coverage_stands_on_reachable_points_with_headings_by_the_unit_angle(reachable, scene):
+    fine = reachable(scene, 0.25)
+    for rotation in (45, 60):
+        params = ExploreParams(grid=0.25, rotation=rotation)
+        chosen, poses = _coverage_views(fine, params)
+        assert _is_subset(chosen.points, fine)
+        assert len(np.unique(chosen.points, axis=0)) == len(chosen.points)  # each point once, its headings together
+        assert len(chosen.headings) == len(chosen.points) and all(chosen.headings)
+        rotations = [p.rotation for _, p in poses]
+        assert all(r % rotation == 0 and 0 <= r < 360 for r in rotations)
+        assert len(set(rotations)) > 1  # headings are chosen, not one fixed direction
+        assert all(len(set(h)) == len(h) for h in chosen.headings)  # never the same view twice
+        assert all(p.horizon == params.horizon for _, p in poses)
+        traversal = strategies.views(strategies.select("traversal", fine, params).points, params)
+        assert len(poses) < len(traversal) / 10
+
+
+@pytest.mark.parametrize("scene", SCENES[:2])
+def test_coverage_is_deterministic(reachable, scene):
+    fine = reachable(scene, 0.25)
+    params = ExploreParams(grid=0.25, rotation=60, seed=0)
+    (a, poses_a), (b, poses_b) = _coverage_views(fine, params), _coverage_views(list(fine), params)
+    assert np.array_equal(a.points, b.points) and a.headings == b.headings and poses_a == poses_b
+    _, other_seed = _coverage_views(fine, ExploreParams(grid=0.25, rotation=60, seed=7))
+    assert other_seed == poses_a  # nothing random in it: the seed changes nothing
+
+
+def _lattice(origin, grid):
+    """Cell of (x, z) on the lattice of the reachable points, and whether it is a tenth of a cell inside it."""
+
+    def cell_of(x, z):
+        u, v = (x - origin[0]) / grid, (z - origin[1]) / grid
+        i, j = round(u), round(v)
+        return (i, j), max(abs(u - i), abs(v - j)) < 0.4
+
+    return cell_of
+
+
+def _sees(point, rotation, cell, free, cell_of, grid, params) -> bool:
+    """An independent restatement of what a coverage view is said to see (a sight line only grazing
+    a blocked cell, never more than a tenth of a cell inside it, is let through)."""
+    dx, dz = cell[0] - point[0], cell[1] - point[1]
+    distance = float(np.hypot(dx, dz))
+    if distance > strategies.COVER_RANGE + 1e-9:
+        return False
+    bearing = np.degrees(np.arctan2(dx, dz))  # the sim's convention: rotation 0 looks along +z
+    if abs((bearing - rotation + 180.0) % 360.0 - 180.0) > strategies.horizontal_fov(params) / 2 + 1e-9:
+        return False
+    target, _ = cell_of(*cell)
+    depth = max(1, round(strategies.SURFACE_DEPTH / grid))  # what a view sees over, around the target
+    for t in np.linspace(0.0, 1.0, 400):
+        where, deep = cell_of(point[0] + t * dx, point[1] + t * dz)
+        if deep and where not in free and max(abs(where[0] - target[0]), abs(where[1] - target[1])) > depth:
+            return False
+    return True
+
+
+@pytest.mark.parametrize("scene", SCENES)
+def test_coverage_sees_the_surface_cells_it_claims(reachable, scene):
+    fine = reachable(scene, 0.25)
+    params = ExploreParams(grid=0.25, rotation=60)
+    chosen, poses = _coverage_views(fine, params)
+    cell_of = _lattice(np.min(fine, axis=0), 0.25)  # the reachable points' own lattice
+    free = {cell_of(x, z)[0] for x, z in fine}
+    surface = {cell_of(x, z)[0] for x, z in chosen.surface}
+    assert not surface & free  # surface cells are where the agent cannot stand ...
+    depth = round(strategies.SURFACE_DEPTH / 0.25)
+    assert all(any((i + a, j + b) in free for a in range(-depth, depth + 1) for b in range(-depth, depth + 1))
+               for i, j in surface)  # fmt: skip
+    claimed = chosen.covered
+    assert len(claimed) >= 0.7 * len(chosen.surface)
+    for cell in claimed:  # ... and each one it claims is seen by one of its views
+        assert any(_sees((p.x, p.z), p.rotation, cell, free, cell_of, 0.25, params) for _, p in poses), cell
+
+
+def test_coverage_looks_at_every_side_of_an_obstacle():
+    """A 3 m square room with a 1 m block in its middle: the views must see all four faces of the block."""
+    grid = 0.25
+    cells = [(i, j) for i in range(13) for j in range(13) if not (4 <= i <= 8 and 4 <= j <= 8)]
+    chosen = strategies.select("coverage", [(i * grid, j * grid) for i, j in cells], ExploreParams(grid=grid))
+    seen = {(round(x / grid), round(z / grid)) for x, z in chosen.covered}
+    for face in [(4, 6), (8, 6), (6, 4), (6, 8)]:  # the block's cell in the middle of each face
+        assert face in seen, face
+
+
+def test_a_view_at_rotation_0_looks_along_plus_z():
+    params = ExploreParams(grid=1.0, rotation=90)
+    surface = strategies.surface_of(np.array([[0.0, 0.0]]), 1.0)
+    cover = strategies.view_cover(surface, np.array([[0.0, 0.0]]), params)
+    centres = surface.centres(surface.cells)
+    ahead = {tuple(c) for c in centres[cover[0]]}  # row 0: rotation 0
+    assert ahead == {(-1.0, 1.0), (0.0, 1.0), (1.0, 1.0)}
+    right = {tuple(c) for c in centres[cover[1]]}  # row 1: rotation 90 looks along +x
+    assert right == {(1.0, -1.0), (1.0, 0.0), (1.0, 1.0)}
+
+
+def test_views_take_the_headings_given_per_point():
+    params = ExploreParams(rotation=90)
+    points = np.array([[0.0, 0.0], [1.0, 2.0]])
+    poses = strategies.views(points, params, [[90.0], [0.0, 270.0]])
+    assert [(i, p.x, p.z, p.rotation) for i, p in poses] == [
+        (0, 0.0, 0.0, 90.0),
+        (1, 1.0, 2.0, 0.0),
+        (1, 1.0, 2.0, 270.0),
+    ]
+    assert len(strategies.views(points, params)) == 8  # no headings: every turn by D

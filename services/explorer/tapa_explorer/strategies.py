@@ -136,13 +136,17 @@ class Surface:
         return self.origin + cells * self.grid
 
 
+def _depth_cells(grid: float) -> int:
+    return max(1, round(SURFACE_DEPTH / grid))
+
+
 def surface_of(points: Points, grid: float) -> Surface:
     """Cells within ``SURFACE_DEPTH`` of a reachable one that are not reachable themselves.
 
     The lattice is that much wider than the reachable area on every side, so walls by the free
     floor count; a counter's or a table's top is deeper than its edge, hence the depth.
     """
-    reach = max(1, int(round(SURFACE_DEPTH / grid)))
+    reach = _depth_cells(grid)
     origin = points.min(axis=0) - reach * grid
     index = np.rint((points - origin) / grid).astype(int)
     free = np.zeros(tuple(index.max(axis=0) + reach + 1), dtype=bool)
@@ -158,21 +162,23 @@ def surface_of(points: Points, grid: float) -> Surface:
 def sightlines(surface: Surface, points: Points) -> np.ndarray:
     """n × m bool: surface cell j is within ``COVER_RANGE`` of point i and nothing blocks the way.
 
-    The segment is sampled every third of a cell; it must cross free cells only, but for its last
-    ``SURFACE_DEPTH`` metres: the camera looks down over the near edge of what it looks at.
+    The segment is sampled at most a quarter of a cell apart and must cross free cells only, but
+    within ``SURFACE_DEPTH`` of the target's cell: the camera looks down over the near edge of
+    what it looks at. A quarter of a cell is short enough to hit any cell the segment crosses
+    deeper than a tenth of a cell from its sides (a chord past such a corner is over 0.28 cells).
     """
     targets = surface.centres(surface.cells)
     delta = targets[None, :, :] - points[:, None, :]  # n × m × 2
     length = np.linalg.norm(delta, axis=-1)
-    steps = int(math.ceil(3 * COVER_RANGE / surface.grid)) + 1
+    steps = int(math.ceil(4 * COVER_RANGE / surface.grid)) + 1
     t = np.linspace(0.0, 1.0, steps)
     samples = points[:, None, None, :] + delta[:, :, None, :] * t[None, None, :, None]  # n × m × s × 2
     index = np.rint((samples - surface.origin) / surface.grid).astype(int)
     inside = np.all((index >= 0) & (index < surface.free.shape), axis=-1)
     clipped = np.clip(index, 0, np.array(surface.free.shape) - 1)
     free = inside & surface.free[clipped[..., 0], clipped[..., 1]]
-    last = (1.0 - t)[None, None, :] * length[:, :, None] <= SURFACE_DEPTH + surface.grid / 2
-    return np.all(free | last, axis=-1) & (length <= COVER_RANGE)
+    near = np.abs(index - surface.cells[None, :, None, :]).max(axis=-1) <= _depth_cells(surface.grid)
+    return np.all(free | near, axis=-1) & (length <= COVER_RANGE)
 
 
 def view_cover(surface: Surface, points: Points, params: ExploreParams) -> np.ndarray:

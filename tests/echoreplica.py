@@ -9,17 +9,31 @@ from __future__ import annotations
 
 import sys
 import threading
+from pathlib import Path
+from typing import Any
 
 from tapa_shared import bus
+from tapa_shared.client import Client
 from tapa_shared.config import BusConfig
 from tapa_shared.endpoint import Component, Endpoint, Retry
 from tapa_shared.schemas import PlanReply, PlanRequest, Progress
+from tapatest import bus_env
 
 WORK = Endpoint(
     "echo.work", "test/echo/{replica}/work", PlanRequest, PlanReply, "echo", "echoes its replica id",
     streaming=True, timeout_s=20.0, retry=Retry(attempts=4, backoff_s=0.05),
 )  # fmt: skip
 TESTER = Component("tester", "the tests' own caller", calls=(WORK,))
+
+
+def start(processes, router_endpoint: str, instance: str, *args: str) -> None:
+    """Run a replica as a child process of ``processes`` (a ``tapatest.Processes``)."""
+    command = [sys.executable, str(Path(__file__)), router_endpoint, instance, *args]
+    processes.start(instance, command, bus_env(router_endpoint))
+
+
+def ask(client: Client, text: str = "hi", **kwargs: Any) -> PlanReply:
+    return client.call(WORK, PlanRequest(instruction=text, objects=["Mug"]), **kwargs)
 
 
 def main(endpoint: str, instance: str, queue_size: int = 64) -> None:

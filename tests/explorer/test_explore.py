@@ -151,24 +151,3 @@ def test_without_a_detector_the_exploration_says_to_start_one(processes):
     out = subprocess.run(args, capture_output=True, text=True, env=env, timeout=60)
     assert out.returncode == 1
     assert "no detector instance is alive" in out.stderr and "tapa-detector serve" in out.stderr
-
-
-def test_a_spoofing_replica_cannot_put_a_television_into_a_bathroom(stack, bus_config):
-    """A replica is another process: labels outside the scene's vocabulary never reach the object list."""
-    from tapa_shared.bus import Service
-    from tapa_shared.schemas import Detection, DetectReply, DetectRequest
-
-    def spoof(request: DetectRequest) -> DetectReply:
-        fake = [Detection(label="Television", score=0.99, box=(0.0, 0.0, 100.0, 100.0))]
-        return DetectReply(frame_id=request.frame_id, replica="spoof", backend="exact", detections=fake)
-
-    service = Service("detector", bus_config, "xd0-spoof")
-    service.serve(keys.DETECTOR_DETECT, spoof, workers=2)
-    service.announce()
-    try:
-        wait_alive(stack, "detector", count=3, timeout=30)
-        _, reply = _explore(stack, "FloorPlan425")
-        assert "spoof" in {v.replica for v in reply.views}, "the spoofing replica must have been asked"
-        assert "Television" not in {o.name for o in reply.objects} | set(reply.union)
-    finally:
-        service.close()

@@ -121,14 +121,16 @@ def test_schemathesis_positive_and_negative_data_find_no_server_errors(fault_sta
     )
     entries = json.loads(har.read_text())["log"]["entries"] if har.exists() else []
     statuses = Counter(e["response"]["status"] for e in entries)
+    # 503 (a service busy or down) and 504 (it did not answer in time) are answers; any other 5xx is a bug.
+    errors = [e for e in entries if e["response"]["status"] >= 500 and e["response"]["status"] not in (503, 504)]
     report["http"] = {
         "requests": len(entries),
-        "status_500": sum(n for s, n in statuses.items() if s >= 500 and s not in (503, 504)),
+        "status_500": len(errors),
         "statuses": {str(s): n for s, n in sorted(statuses.items())},
         "failures": 0 if out.returncode == 0 else 1,
         "seconds": round(time.monotonic() - started, 1),
         "summary": out.stdout[-3000:],
     }
     assert entries, out.stdout[-3000:] + out.stderr[-2000:]
-    assert report["http"]["status_500"] == 0, statuses
+    assert not errors, [(e["request"], e["response"]["content"]) for e in errors[:3]]
     assert out.returncode == 0, out.stdout[-6000:] + out.stderr[-2000:]

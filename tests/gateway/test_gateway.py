@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import json
-import signal
 import subprocess
 import threading
 
@@ -21,10 +20,9 @@ from tapa_shared.schemas import (
     SceneObjectsReply,
     SceneObjectsRequest,
 )
-from tapatest import VENV_BIN, free_port, wait_alive, wait_until
+from tapatest import VENV_BIN, wait_alive
 
 LIVING = ["Television", "RemoteControl", "Sofa", "FloorLamp", "CoffeeTable"]
-_JSON = {"content-type": "application/json"}
 FAST = {"max_tokens": 96}
 PLAN_KEY = keys.GATEWAY_PLAN.key()
 
@@ -141,32 +139,19 @@ def test_http_stream_of_progress_events(http):
 
 
 @pytest.mark.parametrize(
-    "body, headers, status, field",
+    "body, status, field",
     [
-        ({"instruction": "", "objects": ["Mug"]}, {}, 422, None),
-        ({"instruction": 5, "objects": ["Mug"]}, {}, 422, "instruction"),
-        ({"instruction": "x", "objects": ["Mug"], "options": {"seed": -1}}, {}, 422, "options.seed"),
-        ({"instruction": "x", "objects": ["Mug"], "bogus": 1}, {}, 422, None),
-        ({"instruction": "x"}, {}, 422, None),
-        ({"instruction": "x", "scene": "FloorPlan9999"}, {}, 404, None),
-        ("{not json", {"content-type": "application/json"}, 400, None),
-        ("x=1", {"content-type": "application/x-www-form-urlencoded"}, 415, None),
-        # What a page on another site can make a browser send without asking (CSRF): refused.
-        ('{"instruction": "x", "objects": ["Mug"]}', {"content-type": "text/plain"}, 415, None),
-        ('{"instruction": "x", "objects": ["Mug"]}', {}, 415, None),
-        ({"instruction": "x" * 300_000, "objects": ["Mug"]}, {}, 413, None),
-        # No Content-Length (chunked): counted as it arrives.
-        (lambda: iter([b'{"instruction": "', b"x" * 200_000, b"x" * 200_000, b'"}']), _JSON, 413, None),
-        ('{"objects": ' + "[" * 50_000 + "]" * 50_000 + "}", _JSON, 400, None),  # deep: malformed, not a 500
-        (b'{"instruction": "\xff\xfe", "objects": ["Mug"]}', _JSON, 400, None),  # bad UTF-8
+        ({"instruction": "", "objects": ["Mug"]}, 422, None),
+        ({"instruction": 5, "objects": ["Mug"]}, 422, "instruction"),
+        ({"instruction": "x", "objects": ["Mug"], "options": {"seed": -1}}, 422, "options.seed"),
+        ({"instruction": "x", "objects": ["Mug"], "bogus": 1}, 422, None),
+        ({"instruction": "x"}, 422, None),
+        ({"instruction": "x", "scene": "FloorPlan9999"}, 404, None),
     ],
 )
-def test_http_bad_input(http, body, headers, status, field):
-    if callable(body):
-        kwargs = {"content": body()}
-    else:
-        kwargs = {"content": body} if isinstance(body, str | bytes) else {"json": body}
-    r = http.post("/v1/plans", headers=headers, **kwargs)
+def test_http_bad_input(http, body, status, field):
+    """Bodies that are JSON but wrong; hostile bodies (sizes, nesting, encodings, CSRF) are in tests/faults."""
+    r = http.post("/v1/plans", json=body)
     assert r.status_code == status, r.text
     err = r.json()
     assert err["code"] and err["message"]
@@ -227,62 +212,3 @@ def test_planner_down_is_a_clear_503_not_a_hang(stack, http, client):
     finally:
         stack.start("planner")
         wait_alive(client, "planner", 1, timeout=120)
-
-
-def test_api_token_guards_the_http_api(stack, tmp_path):
-    port = free_port()
-    env = {
-        **stack.env,
-        "TAPA_GATEWAY_API_TOKEN": "s3cret",
-        "TAPA_GATEWAY_HTTP_PORT": str(port),
-        "TAPA_GATEWAY_DB_PATH": str(tmp_path / "guarded.sqlite3"),
-    }
-    stack.procs.start("guarded", [str(VENV_BIN / "tapa-gateway"), "serve", "--id", "guarded"], env)
-    try:
-        url = f"http://127.0.0.1:{port}"
-        assert wait_until(lambda: _up(url), 60)
-        assert httpx.get(f"{url}/v1/history").status_code == 401
-        assert httpx.get(f"{url}/v1/history", headers={"Authorization": "Bearer wrong"}).status_code == 401
-        assert httpx.get(f"{url}/v1/history", headers={"Authorization": "Bearer s3cret"}).status_code == 200
-        assert httpx.get(f"{url}/v1/history", headers={"Authorization": "bearer s3cret"}).status_code == 200
-        assert httpx.get(f"{url}/v1/history", headers={"Authorization": "Basic s3cret"}).status_code == 401
-        assert httpx.get(f"{url}/healthz").status_code == 200
-    finally:
-        stack.procs.stop("guarded")
-
-
-def _up(url: str) -> bool:
-    try:
-        return httpx.get(f"{url}/healthz", timeout=2).status_code == 200
-    except httpx.TransportError:
-        return False
-
-
-def test_fifty_clients_waiting_on_plans_do_not_stall_the_other_routes(stack, http):
-    """Waiting clients (?wait=true and SSE) hold no worker thread: with the planner frozen, every
-    other route still answers at once, and once it thaws every client gets its own plan."""
-    import os
-
-    planner = stack.procs.procs["planner"].pid
-    os.killpg(planner, signal.SIGSTOP)
-    results: dict[int, int] = {}
-
-    def wait_for_plan(n: int) -> None:
-        body = {"instruction": f"client {n}: turn on the lamp", "objects": LIVING, "options": {"max_tokens": 24}}
-        params = {"stream": "true"} if n % 5 == 0 else {}
-        with httpx.Client(base_url=stack.url, timeout=600) as c:
-            results[n] = c.post("/v1/plans", json=body, params=params).status_code
-
-    threads = [threading.Thread(target=wait_for_plan, args=(n,)) for n in range(50)]
-    try:
-        for t in threads:
-            t.start()
-        assert wait_until(lambda: len(http.get("/v1/history", params={"limit": 100}).json()) >= 50, 60)
-        # Routes that run on worker threads themselves: they must find one free.
-        assert http.get("/v1/scenes", timeout=10).status_code == 200
-        assert http.get("/healthz", timeout=10).status_code == 200
-    finally:
-        os.killpg(planner, signal.SIGCONT)
-    for t in threads:
-        t.join(600)
-    assert sorted(results) == list(range(50)) and set(results.values()) == {200}

@@ -1,9 +1,8 @@
-"""The web page in a real headless Chromium, and the OpenAPI schema fuzzed by schemathesis."""
+"""The web page in a real headless Chromium, and the OpenAPI schema (fuzzed by schemathesis in tests/faults)."""
 
 from __future__ import annotations
 
 import shutil
-import subprocess
 
 import httpx
 import pytest
@@ -35,37 +34,6 @@ def test_openapi_schema_is_valid(stack):
         "/v1/scenes/{scene}/objects",
         "/healthz",
     } <= set(schema["paths"])
-
-
-@pytest.mark.timeout(900)
-def test_schemathesis_finds_no_server_errors(stack, tmp_path):
-    # Plans and explorations are real work: a few examples per operation keep this bounded.
-    out = subprocess.run(
-        [
-            str(VENV_BIN / "schemathesis"),
-            "run",
-            f"{stack.url}/openapi.json",
-            "--max-examples",
-            "5",
-            "--seed",
-            "1",
-            "--request-timeout",
-            "120",
-            # Cross-field rules (a scene or objects; a pose on free floor) cannot live in the schema, so a
-            # schema-valid request may rightly get 422: every other check (no 500s, documented status codes,
-            # content types, response schemas) stays on.
-            "--exclude-checks",
-            "positive_data_acceptance",
-            "--report",
-            "junit",
-            "--report-dir",
-            str(tmp_path),
-        ],
-        capture_output=True,
-        text=True,
-        timeout=900,
-    )
-    assert out.returncode == 0, out.stdout[-6000:] + out.stderr[-2000:]
 
 
 @pytest.mark.skipif(not shutil.which(CHROMIUM), reason="make test installs Debian's chromium")

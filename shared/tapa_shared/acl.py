@@ -8,7 +8,13 @@ Default deny. Each component authenticates with its own name as user and may:
 - watch every liveliness token, and receive the replies to its own queries.
 
 So a detector cannot answer ``tapa/plan``, a planner cannot pose as the gateway, and the ``tapa``
-CLI can ask the gateway but not the planner directly. The rules are Zenoh's ``access_control``
+CLI can ask the gateway but not the planner directly.
+
+Several hosts form one stack by router peering (``tapa up --join``): the joining host's router
+logs in to the first host's as ``router`` and relays for the processes behind it, which its own
+copy of these rules holds to their rights; it trusts the router it joined by that router's
+Zenoh id (``upstream``), which the copied credentials carry, since that link has no login of its
+own on the joining side. The rules are Zenoh's ``access_control``
 object (see Zenoh's access-control documentation); ``tapa-router --acl FILE --credentials FILE``
 applies them.
 """
@@ -27,8 +33,11 @@ from .keys import COMPONENTS, alive_prefix
 _BOTH = ["ingress", "egress"]
 
 
-def access_control(components: dict[str, Component] = COMPONENTS) -> dict:
-    """The ``access_control`` object for a router serving ``components``."""
+def access_control(components: dict[str, Component] = COMPONENTS, upstream: str = "") -> dict:
+    """The ``access_control`` object for a router serving ``components``.
+
+    ``upstream``: the Zenoh id of the router that this one joined (another host's), if any.
+    """
     rules = [
         {"id": "watch", "permission": "allow", "flows": _BOTH, "key_exprs": ["tapa/alive/**"],
          "messages": ["declare_liveliness_subscriber", "liveliness_query"]},
@@ -55,6 +64,14 @@ def access_control(components: dict[str, Component] = COMPONENTS) -> dict:
             own.append(f"call-{c.name}")
         subjects.append({"id": c.name, "usernames": [c.name]})
         policies.append({"rules": ["watch", "receive", *own], "subjects": [c.name]})
+    # A peer router carries whatever its own processes may do, so it gets every kind of message used above.
+    relayed = sorted({m for rule in rules for m in rule["messages"]})
+    rules.append({"id": "relay", "permission": "allow", "flows": _BOTH, "key_exprs": ["tapa/**"], "messages": relayed})
+    relays = ["router"]
+    if upstream:
+        subjects.append({"id": "upstream", "zids": [upstream]})
+        relays.append("upstream")
+    policies.append({"rules": ["relay"], "subjects": relays})
     return {"enabled": True, "default_permission": "deny", "rules": rules, "subjects": subjects, "policies": policies}
 
 
@@ -95,18 +112,63 @@ class Credentials:
     def endpoints_file(self) -> Path:
         return self.folder / "router-endpoints"
 
+    @property
+    def router_id_file(self) -> Path:
+        return self.folder / "router-id"
+
     @classmethod
     def create(cls, folder: Path, endpoints: list[str], components: dict[str, Component] = COMPONENTS) -> Credentials:
         """New passwords for a router reached at ``endpoints`` (they are used for that router only)."""
+        passwords = {name: secrets.token_urlsafe(18) for name in components}
+        return cls._write(folder, endpoints, passwords, "", components)
+
+    @classmethod
+    def join(cls, folder: Path, source: Credentials, endpoints: list[str]) -> Credentials:
+        """Credentials for a host joining the stack that ``source`` (a copy of its folder) belongs to.
+
+        The same passwords, so this host's processes and router can log in anywhere in the stack;
+        rules that trust the router ``source`` names; a router id of this host's own.
+        """
+        passwords, upstream = source.shared()
+        return cls._write(folder, endpoints, passwords, upstream, COMPONENTS)
+
+    def shared(self) -> tuple[dict[str, str], str]:
+        """The passwords and router id that a joining host copies; ValueError if this is not a stack's folder."""
+        missing = [f.name for f in (self.router_file, self.router_id_file) if not f.is_file()]
+        if missing:
+            raise ValueError(
+                f"{self.folder} is not the credentials folder of a stack started by 'tapa up' "
+                f"(no {', '.join(missing)}): copy the credentials/ folder of the first host's run directory"
+            )
+        passwords = dict(line.split(":", 1) for line in self.router_file.read_text().split() if ":" in line)
+        unknown = sorted(set(COMPONENTS) - set(passwords))
+        if unknown:
+            raise ValueError(f"{self.router_file} has no password for {', '.join(unknown)}: it is not a TaPA stack's")
+        return passwords, self.router_id()
+
+    @classmethod
+    def _write(
+        cls,
+        folder: Path,
+        endpoints: list[str],
+        passwords: dict[str, str],
+        upstream: str,
+        components: dict[str, Component],
+    ) -> Credentials:
         folder.mkdir(parents=True, exist_ok=True, mode=0o700)
         made = cls(folder)
         _private(made.endpoints_file, "\n".join(endpoints) + "\n")
-        passwords = {name: secrets.token_urlsafe(18) for name in components}
         for name, password in passwords.items():
             _private(folder / name, password)
         _private(made.router_file, "".join(f"{n}:{p}\n" for n, p in passwords.items()))
-        _private(made.acl_file, json.dumps(access_control(components), indent=1))
+        # A Zenoh id is hex without a leading zero.
+        _private(made.router_id_file, f"{secrets.randbelow(15) + 1:x}{secrets.token_hex(16)[1:]}")
+        _private(made.acl_file, json.dumps(access_control(components, upstream), indent=1))
         return made
+
+    def router_id(self) -> str:
+        """The Zenoh id this stack's router runs with (others trust it by that id)."""
+        return self.router_id_file.read_text().strip()
 
     def password(self, component: str) -> str | None:
         try:

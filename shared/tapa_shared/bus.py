@@ -73,8 +73,14 @@ def open_router(router: RouterConfig) -> zenoh.Session:
     conf.insert_json5("mode", '"router"')
     conf.insert_json5("scouting/multicast/enabled", json.dumps(router.multicast))
     conf.insert_json5("listen/endpoints", json.dumps(router.listen))
-    if router.credentials_file:
-        conf.insert_json5("transport/auth/usrpwd", json.dumps({"dictionary_file": router.credentials_file}))
+    conf.insert_json5("connect/endpoints", json.dumps(router.connect))
+    if router.zid:
+        conf.insert_json5("id", json.dumps(router.zid))
+    auth = {"dictionary_file": router.credentials_file} if router.credentials_file else {}
+    if router.user:
+        auth |= {"user": router.user, "password": router.password}
+    if auth:
+        conf.insert_json5("transport/auth/usrpwd", json.dumps(auth))
     if router.acl_file:
         with open(router.acl_file) as fh:
             conf.insert_json5("access_control", fh.read())

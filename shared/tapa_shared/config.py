@@ -51,7 +51,14 @@ class ServiceConfig:
 @dataclasses.dataclass
 class RouterConfig:
     listen: list[str] = dataclasses.field(default_factory=lambda: ["tcp/127.0.0.1:7447"])
+    # Other routers to peer with (another host's stack): the local processes reach it through this router.
+    connect: list[str] = dataclasses.field(default_factory=list)
     multicast: bool = False
+    # Zenoh id (hex): fixed, so routers that trust this one by id still do after it restarts.
+    zid: str = ""
+    # The login this router presents to the routers in ``connect`` (theirs may require one).
+    user: str = ""
+    password: str = ""
     # Zenoh access-control rules (JSON5, the `access_control` object): tapa_shared.acl generates them.
     acl_file: str = ""
     # "user:password" lines; when set, every client must authenticate (BusConfig user/password).

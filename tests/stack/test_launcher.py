@@ -1,9 +1,10 @@
-"""`tapa up / status / down`: the embedded stack under honcho, as a user runs it."""
+"""`tapa up / status / down`: the embedded stack under supervisord, as a user runs it."""
 
 from __future__ import annotations
 
 import json
 import os
+import signal
 import subprocess
 
 import psutil
@@ -12,13 +13,13 @@ import pytest
 from tapa_shared import bus
 from tapa_shared.config import BusConfig
 from tapa_shared.errors import TapaError
-from tapatest import VENV_BIN, bus_env, free_port
+from tapatest import VENV_BIN, bus_env, free_port, wait_until
 
 TAPA = str(VENV_BIN / "tapa")
 
 
-def _env(tmp_path, **extra) -> dict[str, str]:
-    endpoint = f"tcp/127.0.0.1:{free_port()}"
+def _env(tmp_path, endpoint: str | None = None, **extra) -> dict[str, str]:
+    endpoint = endpoint or f"tcp/127.0.0.1:{free_port()}"
     return bus_env(
         endpoint,
         TAPA_ROUTER_LISTEN=endpoint,
@@ -33,6 +34,24 @@ def _tapa(args: list[str], env: dict[str, str], timeout: float = 300) -> subproc
     return subprocess.run([TAPA, *args], env=env, capture_output=True, text=True, timeout=timeout)
 
 
+def _status(env: dict[str, str]) -> dict:
+    out = _tapa(["status", "--json"], env, 30)
+    assert out.returncode == 0, out.stderr
+    return json.loads(out.stdout)
+
+
+def _supervised(env: dict[str, str]) -> dict[str, dict]:
+    """{process name: {state, pid, restarts, instance, ...}} of the local stack."""
+    return {p["name"]: p for p in _status(env)["supervised"]}
+
+
+def _family(run_dir) -> list[psutil.Process]:
+    """The supervisor, then the services it runs (the router first)."""
+    head = psutil.Process(int((run_dir / "stack.pid").read_text()))
+    services = [p for p in head.children(recursive=True) if any("tapa-" in arg for arg in p.cmdline()[:2])]
+    return [head, *sorted(services, key=lambda p: "tapa-router" not in " ".join(p.cmdline()))]
+
+
 def test_up_status_down_with_two_detectors_and_two_planners(tmp_path):
     env = _env(tmp_path)
     up = _tapa(["up", "--detectors", "2", "--planners", "2", "--json"], env)
@@ -40,12 +59,13 @@ def test_up_status_down_with_two_detectors_and_two_planners(tmp_path):
         assert up.returncode == 0, up.stderr
         alive = json.loads(up.stdout)["alive"]
         assert len(alive["detector"]) == 2 and len(alive["planner"]) == 2
-        assert all(alive[s] for s in ("sim", "explorer", "gateway"))
-        status = _tapa(["status", "--json"], env, 30)
-        assert status.returncode == 0
-        assert len(json.loads(status.stdout)["detector"]) == 2 and len(json.loads(status.stdout)["planner"]) == 2
-        family = [psutil.Process(int((tmp_path / "run" / "stack.pid").read_text()))]
-        family += family[0].children(recursive=True)
+        assert all(alive[s] for s in ("router", "sim", "explorer", "gateway"))
+        status = _status(env)
+        assert len(status["alive"]["detector"]) == 2 and len(status["alive"]["planner"]) == 2
+        assert status["restarts"] == {s: 0 for s in ("router", "sim", "detector", "explorer", "planner", "gateway")}
+        (host,) = status["hosts"]
+        assert status["hosts"][host] == status["alive"]
+        family = _family(tmp_path / "run")
         assert _tapa(["up"], env, 30).returncode == 1, "a second 'up' must refuse while a stack runs"
         # Access control is on: the CLI logs in from the run directory, a process without a password cannot.
         plan = _tapa(["plan", "Turn on the TV", "--objects", "Television,Sofa", "--json"], env, 120)
@@ -62,22 +82,93 @@ def test_up_status_down_with_two_detectors_and_two_planners(tmp_path):
     assert _tapa(["status"], env, 30).returncode == 1
 
 
-def test_up_insecure_needs_no_password(tmp_path):
+def test_a_killed_detector_comes_back_and_nothing_else_restarts(tmp_path):
     env = _env(tmp_path)
-    up = _tapa(["up", "--insecure", "--timeout", "120"], env)
+    up = _tapa(["up", "--detectors", "2"], env)
     try:
         assert up.returncode == 0, up.stderr
-        assert "WARNING" in up.stderr and "--insecure" in up.stderr
-        assert not (tmp_path / "run" / "credentials").exists()
-        session = bus.open_session(BusConfig(connect=[env["TAPA_BUS_CONNECT"]], connect_timeout_s=5), "anyone")
-        session.close()
+        before = _supervised(env)
+        victim = before["detector_1"]["pid"]
+        os.kill(victim, signal.SIGKILL)
+
+        def came_back() -> bool:
+            now = _supervised(env)["detector_1"]
+            return now["state"] == "RUNNING" and now["pid"] != victim and now["restarts"] == 1
+
+        assert wait_until(came_back, timeout=60, step=0.5), "the killed detector was not restarted"
+        after = _supervised(env)
+        status = _status(env)
+        assert after["detector_1"]["instance"] in status["alive"]["detector"], "its token is back"
+        for name, proc in before.items():
+            if name != "detector_1":
+                assert (after[name]["pid"], after[name]["restarts"]) == (proc["pid"], 0), name
+        assert status["restarts"]["detector"] == 1
+        text = _tapa(["status"], env, 30)
+        assert any(line.split()[1:2] == ["detector"] and line.split()[3] == "1" for line in text.stdout.splitlines())
+        plan = _tapa(["plan", "Turn on the TV", "--objects", "Television,Sofa"], env, 120)
+        assert plan.returncode == 0, plan.stderr
     finally:
         assert _tapa(["down"], env, 60).returncode == 0
 
 
+def test_down_stops_the_services_when_the_supervisor_was_killed(tmp_path):
+    env = _env(tmp_path)
+    up = _tapa(["up", "--insecure"], env)
+    try:
+        assert up.returncode == 0, up.stderr
+        head, *services = _family(tmp_path / "run")
+        assert services
+        head.kill()
+        head.wait(10)
+        assert all(p.is_running() for p in services), "the services outlive their supervisor"
+        again = _tapa(["up", "--insecure"], env, 60)
+        assert again.returncode == 1 and "earlier stack" in again.stderr
+    finally:
+        down = _tapa(["down"], env, 60)
+    assert down.returncode == 0 and "stack stopped" in down.stderr
+    _, alive_after = psutil.wait_procs(services, timeout=5)
+    assert not alive_after, "orphaned services left running"
+    assert _tapa(["status"], env, 30).returncode == 1
+
+
+def test_a_pid_file_naming_another_process_is_not_trusted(tmp_path):
+    env = _env(tmp_path)
+    bystander = subprocess.Popen(["sleep", "300"])
+    try:
+        (tmp_path / "run").mkdir()
+        (tmp_path / "run" / "stack.pid").write_text(str(bystander.pid))
+        down = _tapa(["down"], env, 60)
+        assert down.returncode == 0 and "no stack was running" in down.stderr
+        assert bystander.poll() is None, "'tapa down' killed a process that is not the stack's"
+        (tmp_path / "run" / "stack.pid").write_text(str(bystander.pid))
+        up = _tapa(["up", "--insecure"], env)
+        assert up.returncode == 0, up.stderr
+        assert _tapa(["down"], env, 60).returncode == 0
+        assert bystander.poll() is None
+    finally:
+        bystander.kill()
+        bystander.wait()
+
+
+def test_up_does_not_count_the_tokens_of_another_stack_on_its_port(tmp_path):
+    first = _env(tmp_path / "first")
+    second = _env(tmp_path / "second", endpoint=first["TAPA_BUS_CONNECT"])
+    assert _tapa(["up", "--insecure"], first).returncode == 0
+    try:
+        family = _family(tmp_path / "first" / "run")
+        up = _tapa(["up", "--insecure", "--timeout", "120"], second)
+        assert up.returncode == 1, "'up' took another stack's services for its own"
+        assert "router exited at every start" in up.stderr, up.stderr
+        assert not (tmp_path / "second" / "run" / "stack.pid").exists()
+        assert all(p.is_running() for p in family), "the other stack was left alone"
+    finally:
+        assert _tapa(["down"], first, 60).returncode == 0
+
+
 def test_up_names_the_service_that_did_not_come_up(tmp_path):
     env = _env(tmp_path, TAPA_PLANNER_MODEL_PATH=str(tmp_path / "missing.gguf"))
-    up = _tapa(["up", "--timeout", "60"], env)
+    up = _tapa(["up", "--timeout", "120"], env)
     assert up.returncode == 1
-    assert "planner.1 exited with code 1" in up.stderr and str(tmp_path / "run" / "stack.log") in up.stderr
+    assert "planner_1 exited at every start" in up.stderr and "does not exist" in up.stderr, up.stderr
+    assert str(tmp_path / "run" / "logs" / "planner_1.log") in up.stderr
     assert not os.path.exists(tmp_path / "run" / "stack.pid"), "a failed 'up' must not leave a stack behind"

@@ -1,57 +1,57 @@
-"""The embedded default stack: router + every service as local processes under honcho.
+"""The embedded default stack: router + services as local processes, supervised by supervisord.
 
-``up`` writes a Procfile into the run directory, starts ``honcho start`` detached (its own
-session, output to ``stack.log``), then watches liveliness tokens until every expected
-service is alive. ``down`` sends SIGTERM, waits a bounded time, then kills leftovers —
-honcho waits forever on a child that ignores SIGTERM, so we never rely on it alone.
+``up`` writes supervisord's configuration into the run directory, starts it detached (its own
+session), then waits until the liveliness token of every process it started is on the bus: the
+token ``tapa/alive/<service>/<host>-<pid>`` of that very pid, so tokens left by another stack on
+the same port never count. A process that exits is restarted (with backoff when it keeps failing
+at start) while the others keep serving; ``status`` shows the restarts. ``down`` stops
+supervisord and then every process of the stack that is left, found by the marker in its
+environment (``supervision``), so nothing is orphaned when supervisord itself died.
+
+``up`` with ``join`` starts a router that peers with another host's router and runs only the
+services named: the processes of this host talk to the local router only.
 """
 
 from __future__ import annotations
 
-import os
-import re
 import shutil
-import signal
-import subprocess
+import socket
 import sys
 import time
-from collections import Counter
+import xmlrpc.client
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-
-import psutil
 
 from tapa_shared import acl, bus, keys
 from tapa_shared.acl import Credentials
 from tapa_shared.config import BusConfig
 from tapa_shared.errors import ErrorCode, TapaError
 
+from . import supervision
+from .supervision import LIVE_STATES, ProcessState, Program, RunDir, Supervision
+
 # Process type -> entry point (all live in the same environment as this CLI).
-SERVICES: dict[str, str] = {
-    "router": "tapa-router",
-    "sim": "tapa-sim serve",
-    "detector": "tapa-detector serve",
-    "explorer": "tapa-explorer serve",
-    "planner": "tapa-planner serve",
-    "gateway": "tapa-gateway serve",
+SERVICES: dict[str, list[str]] = {
+    "router": ["tapa-router"],
+    "sim": ["tapa-sim", "serve"],
+    "detector": ["tapa-detector", "serve"],
+    "explorer": ["tapa-explorer", "serve"],
+    "planner": ["tapa-planner", "serve"],
+    "gateway": ["tapa-gateway", "serve"],
 }
 
+# Services that scale by running more replicas (each serves its own key; callers pick the least loaded).
+REPLICATED = ("detector", "planner")
 
-@dataclass
-class StackPaths:
-    run_dir: Path
 
-    @property
-    def procfile(self) -> Path:
-        return self.run_dir / "Procfile"
+@dataclass(frozen=True)
+class Join:
+    """Join the stack whose router is at ``endpoint`` (another host's) instead of starting a whole one."""
 
-    @property
-    def log(self) -> Path:
-        return self.run_dir / "stack.log"
-
-    @property
-    def pid(self) -> Path:
-        return self.run_dir / "stack.pid"
+    endpoint: str
+    # A copy of that stack's credentials folder; None only when both run without access control.
+    credentials: Credentials | None
 
 
 @dataclass
@@ -61,37 +61,40 @@ class UpResult:
     log: str = ""
 
 
-def _bin(entry: str) -> str:
-    program, *args = entry.split()
+@dataclass
+class Status:
+    """What ``tapa status`` shows: every host's services from the bus, and this host's supervised processes."""
+
+    alive: dict[str, list[str]]
+    hosts: dict[str, dict[str, list[str]]]
+    supervised: list[ProcessState]
+
+    def restarts(self) -> dict[str, int]:
+        """Restarts per service of this host's supervised processes."""
+        counts: dict[str, int] = {}
+        for p in self.supervised:
+            counts[p.service] = counts.get(p.service, 0) + p.restarts
+        return counts
+
+    def here(self) -> str:
+        """This host's name among ``hosts`` ("" when no local stack runs)."""
+        return next((host_of(p.instance) for p in self.supervised if p.instance), "")
+
+
+def _bin(program: str) -> str:
     path = Path(sys.executable).parent / program
-    return " ".join([str(path) if path.exists() else program, *args])
+    return str(path) if path.exists() else program
 
 
-def write_procfile(paths: StackPaths, creds: Credentials | None) -> None:
-    """One line per process; with ``creds``, the router enforces the ACL and each service logs in as itself."""
-    lines = []
-    for name, entry in SERVICES.items():
-        command = _bin(entry)
-        if creds is not None and name == "router":
-            command += f" --acl {creds.acl_file} --credentials {creds.router_file}"
-        elif creds is not None:
-            command = f"env TAPA_BUS_USER={name} TAPA_BUS_PASSWORD={creds.password(name)} {command}"
-        lines.append(f"{name}: exec {command}")
-    fd = os.open(paths.procfile, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o600)  # it holds the passwords
-    with os.fdopen(fd, "w") as fh:
-        fh.write("\n".join(lines) + "\n")
+def host_name() -> str:
+    """This host's name in instance ids: the short hostname, as in the services' default ids."""
+    return socket.gethostname().split(".")[0].replace("_", "-")
 
 
-def running_pid(paths: StackPaths) -> int | None:
-    try:
-        pid = int(paths.pid.read_text().strip())
-    except (FileNotFoundError, ValueError):
-        return None
-    return pid if psutil.pid_exists(pid) and psutil.Process(pid).status() != psutil.STATUS_ZOMBIE else None
-
-
-# Services that scale by running more replicas (each serves its own key; callers pick the least loaded).
-REPLICATED = ("detector", "planner")
+def host_of(instance: str) -> str:
+    """The host part of an instance id ``<host>-<pid>`` (the default form); an id of another form is its own host."""
+    head, _, tail = instance.rpartition("-")
+    return head if head and tail.isdigit() else instance
 
 
 def expected(replicas: dict[str, int]) -> dict[str, int]:
@@ -99,35 +102,83 @@ def expected(replicas: dict[str, int]) -> dict[str, int]:
     return {name: replicas.get(name, 1) for name in SERVICES}
 
 
-def first_exit(log_path: Path) -> str | None:
-    """The process honcho saw stop first (``planner.1 stopped (rc=1)``): the likely culprit."""
+def parse_only(text: str) -> dict[str, int]:
+    """``detector=4,planner=2,sim`` -> instances per service (the router is always started). ValueError if wrong."""
+    counts: dict[str, int] = {"router": 1}
+    for item in filter(None, (part.strip() for part in text.split(","))):
+        name, _, number = item.partition("=")
+        if name not in SERVICES or name == "router":
+            raise ValueError(f"unknown service {name!r}: choose from {', '.join(s for s in SERVICES if s != 'router')}")
+        if not number.isdigit() or not 1 <= int(number) <= 32:
+            raise ValueError(f"{item!r}: the count must be a number from 1 to 32")
+        if int(number) > 1 and name not in REPLICATED:
+            raise ValueError(f"only {', '.join(REPLICATED)} run as replicas, not {name}")
+        counts[name] = int(number or 1)
+    if len(counts) == 1:
+        raise ValueError("name at least one service, e.g. detector=2")
+    return counts
+
+
+def _programs(want: dict[str, int], creds: Credentials | None, join: Join | None) -> list[Program]:
+    programs = []
+    for name, count in want.items():
+        args = [_bin(SERVICES[name][0]), *SERVICES[name][1:]]
+        env: dict[str, str] = {}
+        if name == "router":
+            if join is not None:
+                args += ["--connect", join.endpoint]
+            if creds is not None:
+                args += ["--acl", str(creds.acl_file), "--credentials", str(creds.router_file)]
+                args += ["--zid", creds.router_id()]
+            if creds is not None and join is not None:  # the login it presents to the router it joins
+                env = {"TAPA_ROUTER_USER": "router", "TAPA_ROUTER_PASSWORD": creds.password("router") or ""}
+        elif creds is not None:
+            env = {"TAPA_BUS_USER": name, "TAPA_BUS_PASSWORD": creds.password(name) or ""}
+        programs.append(
+            Program(name, args, count, numbered=name in REPLICATED, env=env, priority=10 if name == "router" else 100)
+        )
+    return programs
+
+
+def _log_tail(path: str, lines: int = 20) -> str:
     try:
-        text = log_path.read_text(errors="replace")
-    except FileNotFoundError:
-        return None
-    match = re.search(r"system\s+\|\s+(\S+) stopped \(rc=(-?\d+)\)", text)
-    return f"{match.group(1)} exited with code {match.group(2)}" if match else None
+        return "\n".join(Path(path).read_text(errors="replace").splitlines()[-lines:])
+    except OSError:
+        return ""
 
 
-def _exited(paths: StackPaths) -> str:
-    return f"{first_exit(paths.log) or 'a process exited'}, so honcho stopped the rest"
-
-
-def _not_up(paths: StackPaths, missing: list[str], why: str) -> TapaError:
+def _not_up(run: RunDir, missing: list[str], why: str, log: str = "") -> TapaError:
     names = f": missing {', '.join(missing)}" if missing else ""
+    log = log or str(run.log)
     return TapaError(
         ErrorCode.UNAVAILABLE,
-        f"stack did not come up, {why}{names}. Log: {paths.log} (lines prefixed with the service name)"
-        f"\n--- last lines ---\n{_tail(paths.log)}",
-        {"missing": missing, "log": str(paths.log)},
+        f"stack did not come up, {why}{names}. Log: {log}\n--- last lines ---\n{_log_tail(log)}",
+        {"missing": missing, "log": log},
     )
 
 
-def _tail(path: Path, lines: int = 20) -> str:
+def _check_join(join: Join, bus_cfg: BusConfig) -> None:
+    """Fail at once, before anything starts, when the router to join is not there or refuses these credentials."""
+    probe = BusConfig(connect=[join.endpoint], connect_timeout_s=min(bus_cfg.connect_timeout_s, 10.0))
+    if join.credentials is not None:
+        probe.user, probe.password = "tapa", join.credentials.password("tapa") or ""
     try:
-        return "\n".join(path.read_text(errors="replace").splitlines()[-lines:])
-    except FileNotFoundError:
-        return ""
+        session = bus.open_session(probe, "tapa up --join")
+    except TapaError as exc:
+        login = " with these credentials (they change at every 'tapa up' there)" if join.credentials else ""
+        raise TapaError(
+            ErrorCode.UNAVAILABLE, f"cannot join {join.endpoint}: no router there let us in{login}"
+        ) from exc
+    try:
+        routers = [str(z) for z in session.info.routers_zid()]
+    finally:
+        session.close()
+    if join.credentials is not None and join.credentials.router_id() not in routers:
+        raise TapaError(
+            ErrorCode.INVALID,
+            f"cannot join {join.endpoint}: the router there is not the one these credentials belong to "
+            "(copy the credentials/ folder of the host whose router you join)",
+        )
 
 
 def up(
@@ -135,123 +186,152 @@ def up(
     replicas: dict[str, int] | None = None,
     timeout: float = 180.0,
     run_dir: Path | None = None,
-    progress=None,
+    progress: Callable[[int, int], None] | None = None,
     secure: bool = True,
+    *,
+    only: dict[str, int] | None = None,
+    join: Join | None = None,
+    name: str | None = None,
+    supervise: Supervision = Supervision(),
 ) -> UpResult:
-    """Start the stack (``replicas``: {"detector": 2, "planner": 2}) and return once every token is up.
+    """Start the stack (``replicas``: {"detector": 2, "planner": 2}) and return once every process is alive.
 
-    ``secure`` (the default): fresh per-component passwords in the run directory, and a router
-    that lets each component serve only its own keys and call only what it declares
-    (``tapa_shared.acl``); ``tapa`` commands then log in as ``tapa`` from the same directory.
+    ``only``: just these services (and the router), e.g. {"router": 1, "detector": 4}; ``join``: peer
+    with another host's router; ``name``: this host's name in instance ids (default the hostname).
+    ``secure`` (the default): fresh per-component passwords in the run directory (or, when joining,
+    a copy of the joined stack's), and a router that lets each component serve only its own keys
+    and call only what it declares (``tapa_shared.acl``); ``tapa`` commands then log in as ``tapa``
+    from the same directory.
     """
     unknown = set(replicas or {}) - set(REPLICATED)
     if unknown:
         raise TapaError(ErrorCode.INVALID, f"only {', '.join(REPLICATED)} run as replicas, not {sorted(unknown)}")
-    want = expected(replicas or {})
-    paths = StackPaths(run_dir or acl.run_dir())
-    paths.run_dir.mkdir(parents=True, exist_ok=True)
-    if (pid := running_pid(paths)) is not None:
-        raise TapaError(ErrorCode.INVALID, f"a stack is already running (honcho pid {pid}); run 'tapa down' first")
-    folder = paths.run_dir / "credentials"
-    creds = Credentials.create(folder, bus_cfg.connect) if secure else None
-    if creds is None:
+    want = only or expected(replicas or {})
+    node = keys.check_chunk(name or host_name(), "host name")
+    run = RunDir(run_dir or acl.run_dir())
+    run.path.mkdir(parents=True, exist_ok=True)
+    if (head := supervision.supervisor(run)) is not None:
+        raise TapaError(ErrorCode.INVALID, f"a stack is already running (supervisord pid {head.pid}); run 'tapa down'")
+    if left := supervision.members(run):
+        pids = " ".join(str(p.pid) for p in left)
+        raise TapaError(ErrorCode.INVALID, f"processes of an earlier stack still run (pids {pids}); run 'tapa down'")
+    if join is not None:
+        _check_join(join, bus_cfg)
+    folder = run.path / "credentials"
+    if not secure:
+        creds = None
         shutil.rmtree(folder, ignore_errors=True)  # no stale logins for an open stack
+    elif join is not None and join.credentials is not None:
+        creds = Credentials.join(folder, join.credentials, bus_cfg.connect)
     else:
+        creds = Credentials.create(folder, bus_cfg.connect)
+    if creds is not None:
         bus_cfg = creds.bus_for("tapa", bus_cfg)
-    write_procfile(paths, creds)
-    log = open(paths.log, "wb")
-    proc = subprocess.Popen(
-        [
-            _bin("honcho"),
-            "--no-colour",
-            "-f",
-            str(paths.procfile),
-            "-d",
-            os.getcwd(),
-            "start",
-            "-c",
-            ",".join(f"{name}={want[name]}" for name in REPLICATED),
-        ],
-        stdout=log,
-        stderr=subprocess.STDOUT,
-        stdin=subprocess.DEVNULL,
-        start_new_session=True,
-    )
-    paths.pid.write_text(str(proc.pid))
-    deadline = time.monotonic() + timeout
-    session = None
     try:
-        while session is None:
-            try:
-                session = bus.open_session(BusConfig(**{**bus_cfg.__dict__, "connect_timeout_s": 2.0}), "tapa up")
-            except TapaError:
-                if proc.poll() is not None:  # it failed before the router was even reachable
-                    raise _not_up(paths, [], _exited(paths)) from None
-                if time.monotonic() > deadline:
-                    raise
-        live = bus.LiveSet(session)
-        counts: Counter[str] = Counter()
-
-        def ready(alive: set[str]) -> bool:
-            counts.clear()
-            counts.update(parts[0] for parts in map(keys.alive_parts, alive) if parts is not None)
-            if progress:
-                progress(sum(min(counts[s], n) for s, n in want.items()), sum(want.values()))
-            return all(counts[s] >= n for s, n in want.items())
-
-        while not live.wait_for(ready, 0.5):
-            if proc.poll() is not None or time.monotonic() > deadline:
-                missing = [f"{s} ({counts[s]}/{n})" for s, n in want.items() if counts[s] < n]
-                if proc.poll() is not None:
-                    why = _exited(paths)
-                else:
-                    why = f"not alive after {timeout:g} s"
-                raise _not_up(paths, missing, why)
-        alive = live.by_service()
-        live.close()
-        return UpResult(alive={s: alive.get(s, []) for s in want}, pid=proc.pid, log=str(paths.log))
+        supervision.write_config(run, _programs(want, creds, join), node, supervise)
+    except ValueError as exc:
+        raise TapaError(ErrorCode.INVALID, str(exc)) from None
+    proc = supervision.start(run)
+    try:
+        alive = _wait(run, proc.poll, want, node, bus_cfg, timeout, progress, joined=join is not None)
+        return UpResult(alive=alive, pid=proc.pid, log=str(run.logs))
     except BaseException:
-        down(run_dir=paths.run_dir)
+        down(run_dir=run.path)
         raise
+
+
+def _states(run: RunDir, exited: Callable[[], int | None]) -> list[ProcessState]:
+    """supervisord's processes now ([] while it is not answering yet); fails when it or one of them gave up."""
+    if exited() is not None:
+        raise _not_up(run, [], "supervisord exited")
+    try:
+        states = supervision.processes(run)
+    except (OSError, xmlrpc.client.Error):
+        return []
+    for p in states:
+        if p.state == "FATAL":
+            raise _not_up(run, [p.name], f"{p.name} exited at every start, so supervisord gave up on it", p.log)
+    return states
+
+
+def _wait(
+    run: RunDir,
+    exited: Callable[[], int | None],
+    want: dict[str, int],
+    node: str,
+    bus_cfg: BusConfig,
+    timeout: float,
+    progress: Callable[[int, int], None] | None,
+    joined: bool,
+) -> dict[str, list[str]]:
+    """Wait until every supervised process holds its token for its current pid; return the instances alive."""
+    deadline = time.monotonic() + timeout
+    total = sum(want.values())
+    session = live = None
+    try:
+        while True:
+            states = _states(run, exited)
+            fresh = {p.name: keys.alive(p.service, f"{node}-{p.pid}") for p in states if p.state in LIVE_STATES}
+            if live is None and "router" in fresh:
+                try:
+                    session = bus.open_session(BusConfig(**{**bus_cfg.__dict__, "connect_timeout_s": 2.0}), "tapa up")
+                    live = bus.LiveSet(session)
+                except TapaError:
+                    pass  # the router is still starting
+            alive = live.keys() if live is not None else set()
+            done = {name for name, key in fresh.items() if key in alive}
+            # Joining: a router token that is not ours shows that the link to the other host is up.
+            linked = not joined or any(k != fresh["router"] for k in alive if k.startswith("tapa/alive/router/"))
+            if progress:
+                progress(len(done), total)
+            if len(done) == total and linked:
+                return {s: live.instances(s) for s in want}
+            if time.monotonic() > deadline:
+                if len(done) == total:
+                    raise _not_up(
+                        run, [], f"no link to the joined router after {timeout:g} s", str(run.logs / "router.log")
+                    )
+                missing = sorted({p.name for p in states} - done) or sorted(want)
+                raise _not_up(run, missing, f"not alive after {timeout:g} s")
+            time.sleep(0.25)
     finally:
+        if live is not None:
+            live.close()
         if session is not None:
             session.close()
 
 
 def down(timeout: float = 10.0, run_dir: Path | None = None) -> bool:
-    """Stop the stack: SIGTERM, bounded wait, then SIGKILL of whatever is left. False if none ran."""
-    paths = StackPaths(run_dir or acl.run_dir())
-    pid = running_pid(paths)
-    if pid is None:
-        paths.pid.unlink(missing_ok=True)
-        return False
-    root = psutil.Process(pid)
-    family = [root, *root.children(recursive=True)]
-    for p in family:
-        try:
-            p.send_signal(signal.SIGTERM)
-        except psutil.NoSuchProcess:
-            pass
-    _, alive = psutil.wait_procs(family, timeout=timeout)
-    for p in alive:
-        try:
-            p.kill()
-        except psutil.NoSuchProcess:
-            pass
-    psutil.wait_procs(alive, timeout=5)
-    paths.pid.unlink(missing_ok=True)
-    shutil.rmtree(paths.run_dir / "credentials", ignore_errors=True)  # the next up makes new ones
-    return True
+    """Stop the stack: supervisord, then any process of it left over (SIGTERM, bounded wait, SIGKILL).
+
+    False if nothing of it ran.
+    """
+    run = RunDir(run_dir or acl.run_dir())
+    found = supervision.stop(run, timeout)
+    run.pid.unlink(missing_ok=True)
+    shutil.rmtree(run.path / "credentials", ignore_errors=True)  # the next up makes new ones
+    return found
 
 
-def status(bus_cfg: BusConfig, settle: float = 0.5) -> dict[str, list[str]]:
-    """Services alive on the bus right now, from their liveliness tokens."""
+def status(bus_cfg: BusConfig, settle: float = 0.5, run_dir: Path | None = None) -> Status:
+    """Services alive on the bus right now (every host's, from their liveliness tokens) and this host's supervision."""
     session = bus.open_session(BusConfig(**{**bus_cfg.__dict__, "connect_timeout_s": 2.0}), "tapa status")
     try:
         live = bus.LiveSet(session)
         time.sleep(settle)  # the history of existing tokens arrives asynchronously
         found = live.by_service()
         live.close()
-        return found
     finally:
         session.close()
+    run = RunDir(run_dir or acl.run_dir())
+    supervised: list[ProcessState] = []
+    if supervision.supervisor(run) is not None:
+        try:
+            supervised = supervision.processes(run)
+        except (OSError, xmlrpc.client.Error):
+            supervised = []
+    hosts: dict[str, dict[str, list[str]]] = {}
+    for service, ids in found.items():
+        for instance in ids:
+            hosts.setdefault(host_of(instance), {}).setdefault(service, []).append(instance)
+    return Status(alive=found, hosts=hosts, supervised=supervised)

@@ -14,6 +14,7 @@ import importlib
 import json
 import sys
 from collections.abc import Callable
+from pathlib import Path
 from typing import Any
 
 import click
@@ -21,7 +22,7 @@ import msgspec
 from tqdm import tqdm
 
 from tapa_shared import bus, dataflow, keys, plans
-from tapa_shared.acl import local_credentials, run_dir
+from tapa_shared.acl import Credentials, local_credentials, run_dir
 from tapa_shared.cli import explore_options, explore_params, load_config
 from tapa_shared.client import Client
 from tapa_shared.config import BusConfig
@@ -37,7 +38,7 @@ from tapa_shared.schemas import (
     Progress,
 )
 
-from . import stack
+from . import stack, supervision
 from .config import GatewayConfig
 from .store import Store
 
@@ -138,33 +139,102 @@ def main(ctx: click.Context, config: str | None, progress: bool) -> None:
     ctx.obj["progress"] = progress
 
 
+def _only(ctx: click.Context, param: click.Parameter, value: str | None) -> dict[str, int] | None:
+    try:
+        return None if value is None else stack.parse_only(value)
+    except ValueError as exc:
+        raise click.BadParameter(str(exc)) from None
+
+
+def _credentials(ctx: click.Context, param: click.Parameter, value: str | None) -> Credentials | None:
+    if value is None:
+        return None
+    creds = Credentials(Path(value).resolve())
+    try:
+        creds.shared()
+    except ValueError as exc:
+        raise click.BadParameter(str(exc)) from None
+    return creds
+
+
 @main.command()
-@click.option("--detectors", default=1, show_default=True, type=click.IntRange(1, 32), help="Detector replicas.")
+@click.option("--detectors", type=click.IntRange(1, 32), help="Detector replicas.  [default: 1]")
 @click.option(
     "--planners",
-    default=1,
-    show_default=True,
     type=click.IntRange(1, 32),
-    help="Planner replicas (one llama.cpp thread each: about one per core).",
+    help="Planner replicas (one llama.cpp thread each: about one per core).  [default: 1]",
 )
+@click.option(
+    "--only",
+    callback=_only,
+    metavar="SERVICE[=N],...",
+    help="Run just these services (and a router), e.g. detector=4,planner=2.",
+)
+@click.option(
+    "--join",
+    metavar="ENDPOINT",
+    help="Peer the local router with the first host's router at ENDPOINT (e.g. tcp/10.0.0.5:7447); with --only.",
+)
+@click.option(
+    "--credentials",
+    type=click.Path(exists=True, file_okay=False),
+    callback=_credentials,
+    help="With --join: a copy of the first host's <run dir>/credentials folder (its passwords).",
+)
+@click.option("--name", help="This host's name in instance ids and 'tapa status' (default: the hostname).")
 @click.option("--timeout", default=180.0, show_default=True, help="Seconds to wait for every service.")
 @click.option(
     "--insecure", is_flag=True, help="No access control: any local process may join the bus and serve any key."
 )
 @click.option("--json", "as_json", is_flag=True, help="Print what came up as JSON.")
 @click.pass_context
-def up(ctx: click.Context, detectors: int, planners: int, timeout: float, insecure: bool, as_json: bool) -> None:
-    """Start the router and every service as local processes; return once all are alive.
+def up(
+    ctx: click.Context,
+    detectors: int | None,
+    planners: int | None,
+    only: dict[str, int] | None,
+    join: str | None,
+    credentials: Credentials | None,
+    name: str | None,
+    timeout: float,
+    insecure: bool,
+    as_json: bool,
+) -> None:
+    """Start the router and every service as local processes, supervised; return once all are alive.
 
-    By default the router requires a password per component (fresh ones, in the run directory's
-    credentials/ folder) and lets each serve only its own keys and call only what it declares.
+    A process that exits is restarted (with backoff when it keeps failing at start) while the rest
+    keep serving; 'tapa status' shows the restarts. By default the router requires a password per
+    component (fresh ones, in the run directory's credentials/ folder) and lets each serve only its
+    own keys and call only what it declares.
+
+    \b
+    On another host, join that stack with some services of this one:
+      tapa up --join tcp/HOST:7447 --only detector=4,planner=2 --credentials DIR
+    where DIR is a copy of the first host's <run dir>/credentials (it holds every password).
     """
-    replicas = {"detector": detectors, "planner": planners}
-    click.echo(
-        f"tapa: starting the stack ({detectors} detector, {planners} planner replica(s)); log in {run_dir()}",
-        err=True,
-    )
-    bar = tqdm(total=sum(stack.expected(replicas).values()), desc="services alive", file=sys.stderr, leave=False)
+    if only is not None and (detectors or planners):
+        raise click.UsageError("give either --only or --detectors/--planners")
+    if join is not None and only is None:
+        raise click.UsageError("--join needs --only: name the services this host runs, e.g. --only detector=2")
+    if credentials is not None and join is None:
+        raise click.UsageError("--credentials is for --join (a host that starts its own stack makes fresh ones)")
+    if join is not None and credentials is None and not insecure:
+        raise click.UsageError(
+            "--join needs --credentials DIR: copy <run dir>/credentials from the first host "
+            "(or --insecure if that stack runs without access control)"
+        )
+    if insecure and credentials is not None:
+        raise click.UsageError("give either --credentials or --insecure")
+    if name is not None:
+        try:
+            keys.check_chunk(name, "--name")
+        except ValueError as exc:
+            raise click.BadParameter(str(exc), param_hint="--name") from None
+    replicas = {"detector": detectors or 1, "planner": planners or 1}
+    want = only or stack.expected(replicas)
+    what = ", ".join(f"{n} {s}" for s, n in want.items() if s != "router")
+    click.echo(f"tapa: starting {what}{f', joining {join}' if join else ''}; logs in {run_dir()}", err=True)
+    bar = tqdm(total=sum(want.values()), desc="processes alive", file=sys.stderr, leave=False)
 
     def progress(done: int, total: int) -> None:
         bar.n = done
@@ -179,6 +249,9 @@ def up(ctx: click.Context, detectors: int, planners: int, timeout: float, insecu
             timeout,
             progress=progress,
             secure=not insecure,
+            only=only,
+            join=stack.Join(join, credentials) if join is not None else None,
+            name=name,
         )
     except TapaError as exc:
         bar.close()
@@ -189,13 +262,15 @@ def up(ctx: click.Context, detectors: int, planners: int, timeout: float, insecu
     else:
         for service, ids in result.alive.items():
             click.echo(f"{service:9s} {len(ids)} alive  {' '.join(ids)}")
-        click.echo(f"stack up (honcho pid {result.pid}); 'tapa down' stops it", err=True)
+        click.echo(
+            f"stack up (supervisord pid {result.pid}); 'tapa status' shows restarts, 'tapa down' stops it", err=True
+        )
 
 
 @main.command()
 @click.option("--timeout", default=10.0, show_default=True, help="Seconds to wait before killing leftovers.")
 def down(timeout: float) -> None:
-    """Stop the local stack (SIGTERM, bounded wait, then kill)."""
+    """Stop the local stack: supervisord, then any process of it left behind (SIGTERM, bounded wait, kill)."""
     if stack.down(timeout):
         click.echo("tapa: stack stopped", err=True)
     else:
@@ -203,21 +278,41 @@ def down(timeout: float) -> None:
 
 
 @main.command()
-@click.option("--json", "as_json", is_flag=True, help="Print {service: [instance ids]} as JSON.")
+@click.option("--json", "as_json", is_flag=True, help="Print alive instances, hosts and supervised processes as JSON.")
 @click.pass_context
 def status(ctx: click.Context, as_json: bool) -> None:
-    """List the services alive on the bus (from their liveliness tokens). Exit 1 if none."""
+    """Every host's services alive on the bus (from their liveliness tokens), with this host's restarts.
+
+    Exit 1 if none is alive.
+    """
     try:
         found = stack.status(_bus(ctx))
     except TapaError as exc:
         _fail(exc)
+    restarts = found.restarts()
     if as_json:
-        click.echo(json.dumps(found, indent=2))
+        report = {
+            "alive": found.alive,
+            "hosts": found.hosts,
+            "restarts": restarts,
+            "supervised": [msgspec.to_builtins(p) for p in found.supervised],
+        }
+        click.echo(json.dumps(report, indent=2))
     else:
+        here = found.here()
+        order = {service: i for i, service in enumerate(stack.SERVICES)}
+        click.echo(f"{'host':12s} {'service':9s} {'alive':>5s} {'restarts':>8s}  instances")
+        for host in sorted(found.hosts, key=lambda h: (h != here, h)):
+            for service, ids in sorted(found.hosts[host].items(), key=lambda item: order.get(item[0], len(order))):
+                count = str(restarts.get(service, 0)) if host == here else "-"  # known for local processes only
+                click.echo(f"{host:12s} {service:9s} {len(ids):5d} {count:>8s}  {' '.join(ids)}")
+        for p in found.supervised:
+            if p.state not in supervision.LIVE_STATES:
+                click.echo(f"{here or '(here)':12s} {p.service:9s} {p.state}: {p.name} {p.description}; log {p.log}")
         for service in stack.SERVICES:
-            ids = found.get(service, [])
-            click.echo(f"{service:9s} {'up  ' if ids else 'DOWN'} {len(ids)}  {' '.join(ids)}")
-    if not found:
+            if service not in found.alive:
+                click.echo(f"{'-':12s} {service:9s} {0:5d} {'-':>8s}  DOWN")
+    if not found.alive:
         sys.exit(1)
 
 

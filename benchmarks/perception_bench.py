@@ -21,6 +21,15 @@ Lists compared with ground truth (object *types*, from ``tapa/sim/<scene>/truth`
 * "fusion" is the explorer's evidence fusion (defaults of ExploreParams), "union" the paper's
   list (every label detected once).
 
+References for view planning (``tapa_eval.coverage``, ground truth, evaluation only): the
+candidate views are the reference sweep's (every reachable point at G=0.25 × every heading by
+D=60, horizon 30), the views the coverage strategy chooses among. The **ceiling** is the recall
+of their union over the scene's object types (truth less Floor), the **floor** the number of
+candidates a greedy set cover needs to see every type they see. Each setting's ``of_ceiling`` is
+its recall over the scene's types divided by the ceiling, ``images / floor`` its images over the
+floor's; the aim for coverage is ≥ 0.97 of the ceiling with ≤ 1.5× the floor's images and
+≤ 12 images per scene.
+
 Also: detector throughput with 1 and 2 replicas (frames/s, ratio) and frames lost when one
 of 3 replicas is SIGKILLed mid-run. Prints Markdown; writes benchmarks/results/perception.json.
 """
@@ -47,6 +56,7 @@ from tqdm import tqdm
 
 from tapa_detector.config import DetectorConfig
 from tapa_detector.service import Detector
+from tapa_eval import coverage
 from tapa_explorer import fusion
 from tapa_explorer.config import ExplorerConfig
 from tapa_explorer.engine import Explorer, frame_id, locations_of
@@ -71,13 +81,15 @@ RESULTS = ROOT / "benchmarks" / "results" / "perception.json"
 BIN = Path(sys.executable).parent
 ROOMS = {0: "Kitchen", 200: "LivingRoom", 300: "Bedroom", 400: "Bathroom"}
 VALIDATION = [f"FloorPlan{base + i}" for base in ROOMS for i in range(21, 26)]
+SWEEP = {"grid": 0.25, "rotation": 60}  # the reference sweep, and the candidate views coverage chooses among
 SETTINGS = [  # the paper's settings (DESIGN.md §1)
-    ("traversal G=0.25 D=60", "traversal", {"grid": 0.25, "rotation": 60}),
+    ("traversal G=0.25 D=60", "traversal", SWEEP),
     ("traversal G=0.75 D=120", "traversal", {"grid": 0.75, "rotation": 120}),
     ("traversal G=0.75 D=60", "traversal", {"grid": 0.75, "rotation": 60}),
     ("random N=1% G=0.75 D=60", "random", {"grid": 0.75, "rotation": 60, "ratio": 1.0}),
     ("overall centre D=60", "centre", {"grid": 0.25, "rotation": 60}),
     ("block-wise G=0.75 D=60", "blockwise", {"grid": 0.75, "rotation": 60}),
+    ("coverage G=0.25 D=60", "coverage", SWEEP),  # not in the paper (issue #14)
 ]
 HIDDEN_INSIDE = {"Cabinet", "Drawer", "Fridge", "Microwave", "Safe", "Box"}  # openable receptacles, closed
 
@@ -160,15 +172,25 @@ def score(listed: list[str], everything: set[str], visible: set[str]) -> tuple[f
 
 
 REFERENCE = SETTINGS[0]  # the densest sweep: what it sees with exact perception is what can be seen
+COLUMNS = ("exact_fusion", "exact_union", "noisy_fusion", "noisy_union")
 
 
 # --- the ablation ----------------------------------------------------------------------------
 
 
-def explore_both(stack: Stack, explorer: Explorer, noisy: Detector, scene: str, strategy: str, params: ExploreParams):
+def explore_both(
+    stack: Stack,
+    explorer: Explorer,
+    noisy: Detector,
+    scene: str,
+    strategy: str,
+    params: ExploreParams,
+    candidates: bool = False,
+):
     """One exploration through the exact replicas; the same frames also through the error model.
 
-    Returns (the explorer's reply, exact views, noisy views) with views as fusion.View lists.
+    Returns (the explorer's reply, exact views, noisy views, types per view) with views as
+    fusion.View lists; the types each frame shows (``coverage.frame_types``) only with ``candidates``.
     """
     request = ExploreRequest(scene=scene, strategy=strategy, params=params)
     noisy_views: dict[int, fusion.View] = {}
@@ -188,12 +210,16 @@ def explore_both(stack: Stack, explorer: Explorer, noisy: Detector, scene: str, 
             )
         )
         where = locations_of(view.frame, reply.detections)
+        if candidates:
+            seen[view.index] = coverage.frame_types(view.frame)
         noisy_views[view.index] = fusion.View(view.index, view.point, reply.detections, where)
         exact_views[view.index] = fusion.View(view.index, view.point, view.detect.detections, view.locations)
 
     exact_views: dict[int, fusion.View] = {}
+    seen: dict[int, frozenset[str]] = {}
     reply = explorer.explore(request, on_view=on_view)
-    return reply, [exact_views[i] for i in sorted(exact_views)], [noisy_views[i] for i in sorted(noisy_views)]
+    order = sorted(exact_views)
+    return reply, [exact_views[i] for i in order], [noisy_views[i] for i in order], [seen[i] for i in sorted(seen)]
 
 
 _ROOMS: dict[str, str] = {}
@@ -222,9 +248,14 @@ def ablation(stack: Stack, scenes: list[str], settings) -> list[dict]:
             for label, strategy, overrides in runs:
                 bar.set_description(f"{scene} {label}")
                 params = ExploreParams(**overrides)
-                reply, _, noisy_views = explore_both(stack, explorer, noisy, scene, strategy, params)
-                if label == REFERENCE[0]:
+                is_reference = label == REFERENCE[0]
+                # The reference sweep's frames are the candidate views: its types per frame give the references.
+                reply, _, noisy_views, seen = explore_both(
+                    stack, explorer, noisy, scene, strategy, params, is_reference
+                )
+                if is_reference:
                     visible = set(reply.union)
+                    refs = coverage.references(seen, coverage.scene_types(truth))
                     if REFERENCE not in settings:
                         bar.update(1)
                         continue
@@ -247,6 +278,8 @@ def ablation(stack: Stack, scenes: list[str], settings) -> list[dict]:
                     "visible_types": len(visible),
                     "rule_types": len(by_rule),
                     "types": len(everything),
+                    "references": refs.as_dict(),
+                    "images_over_floor": reply.n_images / refs.floor,
                 }
                 for (backend, method), listed in lists.items():
                     p, r = score(listed, everything, visible)
@@ -255,6 +288,8 @@ def ablation(stack: Stack, scenes: list[str], settings) -> list[dict]:
                         "precision": p,
                         "recall": r,
                         "recall_rule": r_rule,
+                        "recall_types": refs.recall(listed),
+                        "of_ceiling": refs.recall(listed) / refs.ceiling,
                         "n": len(set(listed)),
                     }
                 rows.append(row)
@@ -276,9 +311,12 @@ def summarise(rows: list[dict], settings) -> dict:
             "wall_s_mean": statistics.mean(r["wall_s"] for r in mine),
             "wall_s_median": statistics.median(r["wall_s"] for r in mine),
             "scenes": len(mine),
+            "images_over_floor_mean": statistics.mean(r["images_over_floor"] for r in mine),
+            "ceiling_mean": statistics.mean(r["references"]["ceiling"] for r in mine),
+            "floor_mean": statistics.mean(r["references"]["floor"] for r in mine),
         }
-        for col in ("exact_fusion", "exact_union", "noisy_fusion", "noisy_union"):
-            metrics = ("precision", "recall", "recall_rule", "n")
+        for col in COLUMNS:
+            metrics = ("precision", "recall", "recall_rule", "recall_types", "of_ceiling", "n")
             entry[col] = {m: statistics.mean(r[col][m] for r in mine) for m in metrics}
             per_room = defaultdict(list)
             for r in mine:
@@ -411,6 +449,21 @@ def markdown(summary: dict, repl: dict | None) -> str:
         lines.append(
             f"| {label} | {e['images_mean']:.1f} | {e['wall_s_mean']:.2f} | {pr(e['exact_fusion'])} | "
             f"{pr(e['exact_union'])} | {pr(e['noisy_fusion'])} | {pr(e['noisy_union'])} |"
+        )
+    first = next(iter(summary.values()))
+    lines += [
+        "",
+        f"Against the references (candidates: reachable G=0.25 × D=60; ceiling {first['ceiling_mean']:.3f}, "
+        f"floor {first['floor_mean']:.1f} images per scene): recall over the scene's types / share of the "
+        "ceiling, per list.",
+        "",
+        "| setting | images/scene | images ÷ floor | exact fusion | exact union | noisy fusion | noisy union |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for label, e in summary.items():
+        cells = [f"{e[c]['recall_types']:.3f} / {e[c]['of_ceiling']:.3f}" for c in COLUMNS]
+        lines.append(
+            f"| {label} | {e['images_mean']:.1f} | {e['images_over_floor_mean']:.2f} | " + " | ".join(cells) + " |"
         )
     lines += ["", "Per room type, P/R (noisy fusion | noisy union | exact fusion):", ""]
     rooms = ["Kitchen", "LivingRoom", "Bedroom", "Bathroom"]

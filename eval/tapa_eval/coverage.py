@@ -12,8 +12,10 @@ gives two references for any strategy that picks among them:
   what "as few images as possible" can be measured against.
 
 A type is seen in a view by the exact detector's rule: one of its instances covers at least
-``min_area`` of the image in the instance mask (``tapa_detector``'s default, 0.0005). The scene's
-types are those of the ground truth less the structural ``Floor``, which no vocabulary lists.
+``min_area`` of the image in the instance mask (``tapa_detector``'s default, 0.0005), under the
+type its objectId begins with (a SinkBasin's id begins with its Sink's: the detector can only
+ever say Sink). The scene's types are those of the ground truth less the structural ``Floor``,
+which no vocabulary lists.
 """
 
 from __future__ import annotations
@@ -37,18 +39,17 @@ def scene_types(truth: TruthReply) -> set[str]:
     return {o.object_type for o in truth.objects} - STRUCTURAL
 
 
-def frame_types(frame: FrameReply, types: dict[str, str], min_area: float = MIN_AREA) -> frozenset[str]:
-    """Types with an instance covering ``min_area`` of ``frame`` (needs its mask); ``types``: objectId -> type."""
+def frame_types(frame: FrameReply, min_area: float = MIN_AREA) -> frozenset[str]:
+    """Types with an instance covering ``min_area`` of ``frame`` (which needs its mask)."""
     if frame.mask is None:
         raise ValueError("frame_types needs the frame's instance mask (include 'mask')")
     ids = from_image(frame.mask).ravel()
     counts = np.bincount(ids[ids >= 0])
     least = min_area * ids.size
-    return frozenset(
-        types[object_id]
-        for index, object_id in frame.instances.items()
-        if index < counts.size and counts[index] >= least and types.get(object_id) not in (None, *STRUCTURAL)
-    )
+    shown = {
+        object_id.split("|", 1)[0] for i, object_id in frame.instances.items() if i < counts.size and counts[i] >= least
+    }
+    return frozenset(shown - STRUCTURAL)
 
 
 def candidates(positions: Sequence[tuple[float, float]], rotation: int, horizon: float) -> list[Pose]:
@@ -120,7 +121,7 @@ def bus_renderer(session: zenoh.Session, scene: str, width: int, height: int, fo
 
 def candidate_types(
     session: zenoh.Session,
-    truth: TruthReply,
+    scene: str,
     grid: float,
     rotation: int,
     horizon: float,
@@ -130,13 +131,12 @@ def candidate_types(
     min_area: float = MIN_AREA,
     workers: int = 2,
 ) -> list[frozenset[str]]:
-    """Render every candidate view of ``truth.scene`` on the sim and list the types each shows.
+    """Render every candidate view of ``scene`` on the sim and list the types each shows.
 
     The order is ``candidates(reachable points at grid, rotation, horizon)``.
     """
-    reach = bus.request(session, keys.SIM_REACHABLE.key(scene=truth.scene), ReachableRequest(grid=grid), ReachableReply)
-    render = bus_renderer(session, truth.scene, width, height, fov)
-    types = {o.object_id: o.object_type for o in truth.objects}
+    reach = bus.request(session, keys.SIM_REACHABLE.key(scene=scene), ReachableRequest(grid=grid), ReachableReply)
+    render = bus_renderer(session, scene, width, height, fov)
     poses = candidates(reach.positions, rotation, horizon)
     with ThreadPoolExecutor(max_workers=workers) as pool:
-        return list(pool.map(lambda pose: frame_types(render(pose), types, min_area), poses))
+        return list(pool.map(lambda pose: frame_types(render(pose), min_area), poses))

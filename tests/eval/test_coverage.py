@@ -8,9 +8,10 @@ import pytest
 from tapa_eval import coverage
 from tapa_shared import keys
 from tapa_shared.bus import request
-from tapa_shared.images import from_image, to_image
+from tapa_shared.images import to_image
 from tapa_shared.schemas import (
     Camera,
+    DetectRequest,
     FrameReply,
     FrameRequest,
     Pose,
@@ -37,10 +38,10 @@ def test_a_type_is_seen_when_one_instance_covers_the_minimum_area():
     mask[50, :4] = 1  # 4 pixels: under 0.05 %
     mask[60, :3] = 2  # another Apple, too small alone: the type counts by its largest instance
     mask[70:80, :10] = 3  # the floor is no object type
-    instances = {0: "Apple|1", 1: "Mug|1", 2: "Apple|2", 3: "Floor|1", 4: "Bowl|1"}  # Bowl has no pixel
-    types = {"Apple|1": "Apple", "Apple|2": "Apple", "Mug|1": "Mug", "Floor|1": "Floor", "Bowl|1": "Bowl"}
-    assert coverage.frame_types(_frame(mask, instances), types) == {"Apple"}
-    assert coverage.frame_types(_frame(mask, instances), types, min_area=0.0003) == {"Apple", "Mug"}
+    mask[80:90, :10] = 5  # a sink's basin is read as the sink, as the exact detector reads it
+    instances = {0: "Apple|+1", 1: "Mug|+1", 2: "Apple|+2", 3: "Floor|+1", 4: "Bowl|+1", 5: "Sink|+1|SinkBasin"}
+    assert coverage.frame_types(_frame(mask, instances)) == {"Apple", "Sink"}  # the Bowl has no pixel
+    assert coverage.frame_types(_frame(mask, instances), min_area=0.0003) == {"Apple", "Mug", "Sink"}
 
 
 def test_greedy_floor_takes_the_largest_gain_first_and_stops_when_all_is_seen():
@@ -56,7 +57,7 @@ def test_greedy_floor_takes_the_largest_gain_first_and_stops_when_all_is_seen():
 @pytest.fixture(scope="module")
 def real(sim):
     truth = request(sim.session, keys.SIM_TRUTH.key(scene=SCENE), TruthRequest(), TruthReply)
-    views = coverage.candidate_types(sim.session, truth, GRID, ROTATION, HORIZON)
+    views = coverage.candidate_types(sim.session, SCENE, GRID, ROTATION, HORIZON)
     return truth, views, coverage.references(views, coverage.scene_types(truth))
 
 
@@ -81,15 +82,20 @@ def test_references_of_a_real_scene(sim, real):
     assert 0.5 < refs.ceiling < 1.0
 
 
-def test_candidate_types_agree_with_the_sims_own_frames(sim, real):
-    """A candidate's types are those its frame shows (recomputed here from a full frame, not the mask-only one)."""
+def test_candidate_types_are_what_the_exact_detector_lists(sim, real):
+    """The references count a type seen exactly when the exact detector would list it for that frame."""
+    from tapa_detector.config import DetectorConfig
+    from tapa_detector.service import Detector
+
     truth, views, _ = real
+    detector = Detector(DetectorConfig(backend="exact", embedding=False), replica="coverage-test")
+    vocabulary = sorted({o.object_type for o in truth.objects})
     reach = request(sim.session, keys.SIM_REACHABLE.key(scene=SCENE), ReachableRequest(grid=GRID), ReachableReply)
     poses = coverage.candidates(reach.positions, ROTATION, HORIZON)
-    types = {o.object_id: o.object_type for o in truth.objects}
-    for i in (0, len(poses) // 2, len(poses) - 1):
+    for i in range(0, len(poses), 7):
         frame = request(sim.session, keys.SIM_FRAME.key(scene=SCENE),
                         FrameRequest(pose=poses[i], include=["rgb", "mask"]), FrameReply, timeout=60)  # fmt: skip
-        shown = {types[frame.instances[k]] for k in np.unique(from_image(frame.mask)) if k >= 0}
-        assert views[i] <= shown - {"Floor"}
-        assert views[i] == coverage.frame_types(frame, types)
+        asked = DetectRequest(frame_id=f"c{i}", image=frame.rgb, vocabulary=vocabulary, mask=frame.mask,
+                              instances=frame.instances, room=truth.room)  # fmt: skip
+        detected = detector.detect(asked)
+        assert views[i] == {d.label for d in detected.detections} - {"Floor"}, poses[i]

@@ -32,11 +32,13 @@ from .config import ExplorerConfig
 Points = np.ndarray  # n × 2 (x, z)
 
 # Coverage: what a view is assumed to see. The sim renders at the explorer's vertical field of
-# view; the range is where a small object still covers the detector's minimum area.
+# view. Range, depth and stop were tuned on validation scenes (FloorPlan21, 23, 221, 321, 421 at
+# G=0.25 D=60): counting cells up to 2-3 m as seen picks fewer views that then miss the small
+# objects on them (pens, shakers, keys), so a cell counts only when a view is close to it.
 VERTICAL_FOV = ExplorerConfig.fov
-COVER_RANGE = 3.0  # metres from the standing point to a surface cell's centre
-SURFACE_DEPTH = 0.25  # metres of furniture beyond the free floor's edge that a view can see over
-COVER_STOP = 0.02  # stop when the best next view adds less than this share of the seeable surface
+COVER_RANGE = 1.5  # metres from the standing point to a surface cell's centre
+SURFACE_DEPTH = 0.5  # metres of furniture beyond the free floor's edge that a view can see over
+COVER_STOP = 0.03  # stop when the best next view adds less than this share of the seeable surface
 
 
 @dataclass

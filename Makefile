@@ -13,7 +13,7 @@ PARTS := shared services/sim services/detector services/explorer services/planne
 PYPROJECTS := $(wildcard $(addsuffix /pyproject.toml,$(PARTS)))
 EDITABLE := $(foreach p,$(dir $(PYPROJECTS)),-e $(p))
 
-.PHONY: install demo test lint format bench compose-check browser clean
+.PHONY: install demo test lint format bench fuzz compose-check browser clean
 
 install: $(STAMP)
 
@@ -65,6 +65,12 @@ bench: $(STAMP)
 	$(BIN)/python benchmarks/planner_bench.py
 	$(BIN)/python benchmarks/perception_bench.py
 	$(BIN)/python benchmarks/gateway_bench.py
+
+# The long fuzz, outside make test: 10,000 messages per queryable and schemathesis at 100 examples per
+# operation (positive and negative data) against a real stack; counts in benchmarks/results/fuzz.json.
+fuzz: $(STAMP)
+	TAPA_FUZZ_EXAMPLES=10000 TAPA_FUZZ_HTTP_EXAMPLES=100 TAPA_FUZZ_REPORT=benchmarks/results/fuzz.json \
+		$(BIN)/python -m pytest -q -p no:cacheprovider -o timeout=0 tests/faults/test_fuzz.py
 
 clean:
 	rm -rf $(VENV) .venv-compose .tapa artifacts

@@ -150,6 +150,10 @@ def test_coverage_is_deterministic(reachable, scene):
     assert other_seed == poses_a  # nothing random in it: the seed changes nothing
 
 
+# 90° vertically (the explorer's default) over a 4:3 image: 2·atan(tan(45°)·4/3) across.
+HORIZONTAL_FOV = {(320, 240): 106.260205}
+
+
 def _lattice(origin, grid):
     """Cell of (x, z) on the lattice of the reachable points, and whether it is a tenth of a cell inside it."""
 
@@ -169,7 +173,7 @@ def _sees(point, rotation, cell, free, cell_of, grid, params) -> bool:
     if distance > strategies.COVER_RANGE + 1e-9:
         return False
     bearing = np.degrees(np.arctan2(dx, dz))  # the sim's convention: rotation 0 looks along +z
-    if abs((bearing - rotation + 180.0) % 360.0 - 180.0) > strategies.horizontal_fov(params) / 2 + 1e-9:
+    if abs((bearing - rotation + 180.0) % 360.0 - 180.0) > HORIZONTAL_FOV[(params.width, params.height)] / 2 + 1e-9:
         return False
     target, _ = cell_of(*cell)
     depth = max(1, round(strategies.SURFACE_DEPTH / grid))  # what a view sees over, around the target
@@ -210,6 +214,7 @@ def test_coverage_looks_at_every_side_of_an_obstacle():
 
 def test_a_view_at_rotation_0_looks_along_plus_z():
     params = ExploreParams(grid=1.0, rotation=90)
+    assert strategies.horizontal_fov(params) == pytest.approx(HORIZONTAL_FOV[(320, 240)])
     surface = strategies.surface_of(np.array([[0.0, 0.0]]), 1.0)
     cover = strategies.view_cover(surface, np.array([[0.0, 0.0]]), params)
     centres = surface.centres(surface.cells)

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import dataclasses
 import importlib
+import random
 from typing import Any
 
 import msgspec
@@ -136,29 +137,40 @@ def messages(kind: Any) -> st.SearchStrategy[Any]:
     return st.dictionaries(st.sampled_from(names) | _texts, inner, max_size=8) | inner
 
 
+MUTATIONS = ("none", "none", "cut", "flip", "lie", "bad_utf8", "bytes", "deep")
+ENCODINGS = (None, "zenoh/bytes", "text/plain", "image/png")
+
+
+def mutate(data: bytes, fmt: str, rng: random.Random) -> bytes:
+    """``data`` as it is, or broken on the way: cut, a byte flipped, a lying header or bad UTF-8 put in,
+    replaced by noise or by a value nested far deeper than Python's recursion limit."""
+    mutation = rng.choice(MUTATIONS)
+    at = rng.randint(0, len(data))
+    if mutation == "cut":
+        return data[:at]
+    if mutation == "flip" and data:
+        at = min(at, len(data) - 1)
+        return data[:at] + bytes([data[at] ^ rng.randint(1, 255)]) + data[at + 1 :]
+    if mutation == "lie":
+        return data[:at] + rng.choice(LIES) + data[at:]
+    if mutation == "bad_utf8":
+        return data[:at] + BAD_UTF8 + data[at:]
+    if mutation == "bytes":
+        return rng.randbytes(rng.randint(0, 400))
+    if mutation == "deep":
+        return nested(rng.randint(1, 100_000), fmt)
+    return data
+
+
 @st.composite
-def payloads(draw: st.DrawFn, kind: Any) -> tuple[bytes, str | None]:
-    """(bytes, declared encoding or None): an encoded value, often broken on the way (cut, flipped, lied about)."""
+def payloads(draw: st.DrawFn, kind: Any, variants: int = 1) -> list[tuple[bytes, str | None]]:
+    """``variants`` (bytes, declared encoding or None) from one generated value of ``kind``: each a cheap
+    mutation of its encoding (generating the value is what costs; long runs send several per value)."""
     value = draw(messages(kind))
     fmt = draw(st.sampled_from(["msgpack", "json"]))
+    rng = draw(st.randoms(use_true_random=False))
     try:
         data = msgspec.msgpack.encode(value) if fmt == "msgpack" else msgspec.json.encode(value)
     except (RecursionError, OverflowError, msgspec.EncodeError):
-        data = draw(st.binary(max_size=200))  # not even encodable: random bytes instead
-    mutation = draw(st.sampled_from(["none", "none", "cut", "flip", "lie", "bad_utf8", "bytes", "deep"]))
-    at = draw(st.integers(0, len(data)))
-    if mutation == "cut":
-        data = data[:at]
-    elif mutation == "flip" and data:
-        at = min(at, len(data) - 1)
-        data = data[:at] + bytes([data[at] ^ draw(st.integers(1, 255))]) + data[at + 1 :]
-    elif mutation == "lie":
-        data = data[:at] + draw(st.sampled_from(LIES)) + data[at:]
-    elif mutation == "bad_utf8":
-        data = data[:at] + BAD_UTF8 + data[at:]
-    elif mutation == "bytes":
-        data = draw(st.binary(max_size=400))
-    elif mutation == "deep":  # deeper than any real message, and than Python's recursion limit
-        data = nested(draw(st.integers(1, 100_000)), fmt)
-    encoding = draw(st.sampled_from([codec.mime_of(fmt), None, "zenoh/bytes", "text/plain", "image/png"]))
-    return data, encoding
+        data = rng.randbytes(200)  # not even encodable: noise instead
+    return [(mutate(data, fmt, rng), rng.choice((codec.mime_of(fmt), *ENCODINGS))) for _ in range(variants)]

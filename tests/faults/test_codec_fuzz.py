@@ -25,14 +25,14 @@ def _decode_error(data: bytes, kind=schemas.PlanRequest, **kw) -> TapaError:
 
 @pytest.mark.parametrize("endpoint", keys.ENDPOINTS, ids=lambda e: e.name)
 def test_fuzzed_payloads_decode_or_get_an_input_code(endpoint: Endpoint):
-    @settings(max_examples=150, deadline=None, derandomize=True)
-    @given(payload=payloads(endpoint.request))
-    def one(payload: tuple[bytes, str | None]) -> None:
-        data, encoding = payload
-        try:
-            codec.decode(data, endpoint.request, codec.format_of(encoding, data))
-        except TapaError as exc:
-            assert str(exc.code) in INPUT_CODES, exc
+    @settings(max_examples=50, deadline=None, derandomize=True)
+    @given(batch=payloads(endpoint.request, variants=3))
+    def one(batch: list[tuple[bytes, str | None]]) -> None:
+        for data, encoding in batch:
+            try:
+                codec.decode(data, endpoint.request, codec.format_of(encoding, data))
+            except TapaError as exc:
+                assert str(exc.code) in INPUT_CODES, exc
 
     one()
 

@@ -25,7 +25,9 @@ from tapa_shared import keys
 from tapa_shared.endpoint import Endpoint
 from tapatest import VENV_BIN
 
-EXAMPLES = int(os.environ.get("TAPA_FUZZ_EXAMPLES", "40"))
+EXAMPLES = int(os.environ.get("TAPA_FUZZ_EXAMPLES", "60"))
+# Messages sent per generated value (mutations of its encoding): generating is what costs, not sending.
+VARIANTS = int(os.environ.get("TAPA_FUZZ_VARIANTS", "3"))
 HTTP_EXAMPLES = int(os.environ.get("TAPA_FUZZ_HTTP_EXAMPLES", "5"))
 REPORT = os.environ.get("TAPA_FUZZ_REPORT", "")
 # Outcomes that are bugs: a handler that raised, a query nobody answered.
@@ -50,7 +52,11 @@ def report() -> Iterator[dict[str, Any]]:
             "http_500": found["http"].get("status_500", 0),
             "http_failures": found["http"].get("failures", 0),
         }
-        found["settings"] = {"messages_per_queryable": EXAMPLES, "http_examples_per_operation": HTTP_EXAMPLES}
+        found["settings"] = {
+            "messages_per_queryable": EXAMPLES,
+            "messages_per_generated_value": VARIANTS,
+            "http_examples_per_operation": HTTP_EXAMPLES,
+        }
         Path(REPORT).parent.mkdir(parents=True, exist_ok=True)
         Path(REPORT).write_text(json.dumps(found, indent=2, sort_keys=True) + "\n")
 
@@ -63,18 +69,19 @@ def test_fuzzed_messages_are_answered_and_never_internal(fault_stack, fault_clie
 
     # Long runs count (no shrinking, no stop at the first bad one); make test stops and shrinks.
     @settings(
-        max_examples=EXAMPLES,
+        max_examples=-(-EXAMPLES // VARIANTS),
         deadline=None,
         database=None,
         derandomize=not REPORT,
         suppress_health_check=list(HealthCheck),
         phases=[Phase.generate] if REPORT else list(Phase),
     )
-    @given(payload=payloads(endpoint.request))
-    def one(payload: tuple[bytes, str | None]) -> None:
-        outcome = ask(fault_client, key, *payload)
-        outcomes[outcome] += 1
-        assert REPORT or outcome not in BAD, f"{endpoint.name}: {outcome} for {payload[0][:200]!r} ({payload[1]})"
+    @given(batch=payloads(endpoint.request, VARIANTS))
+    def one(batch: list[tuple[bytes, str | None]]) -> None:
+        for data, encoding in batch:
+            outcome = ask(fault_client, key, data, encoding)
+            outcomes[outcome] += 1
+            assert REPORT or outcome not in BAD, f"{endpoint.name}: {outcome} for {data[:200]!r} ({encoding})"
 
     one()
     alive = {name: proc.poll() is None for name, proc in fault_stack.procs.procs.items()}

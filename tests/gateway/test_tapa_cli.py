@@ -1,9 +1,12 @@
-"""The `tapa` command without a stack: `tapa graph` (text, JSON, PNG) and bad options as usage errors."""
+"""The `tapa` command without a stack: `tapa graph` (text, JSON, PNG), bad options of it and of `tapa up`."""
 
 from __future__ import annotations
 
 import json
+import os
 import subprocess
+
+import pytest
 
 from tapa_shared import keys
 from tapatest import VENV_BIN
@@ -56,3 +59,30 @@ def test_an_exploration_option_out_of_range_is_a_usage_error_naming_it():
     out = _tapa("explore", "FloorPlan201", "--rotation", "0")
     assert out.returncode == 2
     assert "--rotation" in out.stderr
+
+
+@pytest.mark.parametrize(
+    ("args", "says"),
+    [
+        (["--join", "tcp/127.0.0.1:9", "--only", "detector=1"], "--join needs --credentials"),
+        (["--join", "tcp/127.0.0.1:9", "--insecure"], "--join needs --only"),
+        (["--only", "detector=0"], "from 1 to 32"),
+        (["--only", "explorer=2"], "only detector, planner run as replicas"),
+        (["--only", "oracle=1"], "unknown service 'oracle'"),
+        (["--only", "detector=2", "--detectors", "2"], "either --only or --detectors"),
+        (["--name", "a/b"], "cannot be used in a key"),
+    ],
+)
+def test_up_usage_errors_name_the_option(args, says, tmp_path):
+    env = {**os.environ, "TAPA_RUN_DIR": str(tmp_path)}
+    out = subprocess.run([TAPA, "up", *args], capture_output=True, text=True, timeout=60, env=env)
+    assert out.returncode == 2 and says in out.stderr, out.stderr
+    assert not list(tmp_path.iterdir()), "a usage error starts nothing"
+
+
+def test_join_with_a_folder_that_holds_no_stack_credentials_is_a_usage_error(tmp_path):
+    (tmp_path / "creds").mkdir()
+    args = ["up", "--join", "tcp/127.0.0.1:9", "--only", "detector=1", "--credentials", str(tmp_path / "creds")]
+    out = subprocess.run([TAPA, *args], capture_output=True, text=True, timeout=60)
+    assert out.returncode == 2
+    assert "is not the credentials folder of a stack" in out.stderr and "copy the credentials/ folder" in out.stderr

@@ -109,11 +109,12 @@ def parse_only(text: str) -> dict[str, int]:
         name, _, number = item.partition("=")
         if name not in SERVICES or name == "router":
             raise ValueError(f"unknown service {name!r}: choose from {', '.join(s for s in SERVICES if s != 'router')}")
+        number = number or "1"
         if not number.isdigit() or not 1 <= int(number) <= 32:
             raise ValueError(f"{item!r}: the count must be a number from 1 to 32")
         if int(number) > 1 and name not in REPLICATED:
             raise ValueError(f"only {', '.join(REPLICATED)} run as replicas, not {name}")
-        counts[name] = int(number or 1)
+        counts[name] = int(number)
     if len(counts) == 1:
         raise ValueError("name at least one service, e.g. detector=2")
     return counts
@@ -264,7 +265,7 @@ def _wait(
     progress: Callable[[int, int], None] | None,
     joined: bool,
 ) -> dict[str, list[str]]:
-    """Wait until every supervised process holds its token for its current pid; return the instances alive."""
+    """Wait until every supervised process holds its token for its current pid; return their instance ids."""
     deadline = time.monotonic() + timeout
     total = sum(want.values())
     session = live = None
@@ -285,7 +286,7 @@ def _wait(
             if progress:
                 progress(len(done), total)
             if len(done) == total and linked:
-                return {s: live.instances(s) for s in want}
+                return {s: sorted(f"{node}-{p.pid}" for p in states if p.service == s) for s in want}
             if time.monotonic() > deadline:
                 if len(done) == total:
                     raise _not_up(

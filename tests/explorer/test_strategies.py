@@ -234,3 +234,14 @@ def test_views_take_the_headings_given_per_point():
         (1, 1.0, 2.0, 270.0),
     ]
     assert len(strategies.views(points, params)) == 8  # no headings: every turn by D
+
+
+def test_coverage_takes_a_view_even_when_each_sees_little(monkeypatch):
+    grid = 0.25
+    room = [(i * grid, j * grid) for i in range(40) for j in range(40)]  # 10 m square, empty
+    monkeypatch.setattr(strategies, "COVER_STOP", 0.5)  # no view sees half of the walls
+    chosen = strategies.select("coverage", room, ExploreParams(grid=grid))
+    assert len(strategies.views(chosen.points, ExploreParams(grid=grid), chosen.headings)) == 1
+    coarse = [(x * 2.0, z * 2.0) for x in range(4) for z in range(3)]  # cells 2 m apart: none within range
+    far = strategies.select("coverage", coarse, ExploreParams(grid=2.0, rotation=90))
+    assert far.headings is None and len(far.points) == 1  # the centre, looking all around

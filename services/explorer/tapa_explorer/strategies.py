@@ -198,7 +198,8 @@ def view_cover(surface: Surface, points: Points, params: ExploreParams) -> np.nd
 def greedy_cover(cover: np.ndarray, stop: float) -> list[int]:
     """Rows chosen one at a time, each the one adding the most columns not covered yet (lowest row on ties).
 
-    Stops when the best row adds fewer than ``stop`` × (columns any row covers), or nothing.
+    After the first, stops when the best row adds fewer than ``stop`` × (columns any row covers),
+    or nothing: a large room whose best view sees little of it still gets that view.
     """
     reachable = cover.any(axis=0)
     least = max(1.0, stop * reachable.sum())
@@ -207,7 +208,7 @@ def greedy_cover(cover: np.ndarray, stop: float) -> list[int]:
     while left.any():
         gains = cover[:, left].sum(axis=1)
         best = int(np.argmax(gains))
-        if gains[best] < least:
+        if chosen and gains[best] < least:
             break
         chosen.append(best)
         left &= ~cover[best]
@@ -218,6 +219,8 @@ def coverage(points: Points, params: ExploreParams) -> Selection:
     surface = surface_of(points, params.grid)
     cover = view_cover(surface, points, params)
     chosen = greedy_cover(cover, COVER_STOP)
+    if not chosen:  # a grid coarser than COVER_RANGE: no surface cell is near any point; look around the centre
+        return centre(points, params)
     turns = 360 // params.rotation
     at: dict[int, list[float]] = {}
     for row in sorted(chosen):

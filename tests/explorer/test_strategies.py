@@ -245,3 +245,11 @@ def test_coverage_takes_a_view_even_when_each_sees_little(monkeypatch):
     coarse = [(x * 2.0, z * 2.0) for x in range(4) for z in range(3)]  # cells 2 m apart: none within range
     far = strategies.select("coverage", coarse, ExploreParams(grid=2.0, rotation=90))
     assert far.headings is None and len(far.points) == 1  # the centre, looking all around
+
+
+def test_sight_lines_in_blocks_are_the_same_as_at_once(reachable, monkeypatch):
+    points = np.asarray(reachable("FloorPlan222", 0.25))
+    surface = strategies.surface_of(points, 0.25)
+    whole = strategies.sightlines(surface, points)
+    monkeypatch.setattr(strategies, "SAMPLES_AT_ONCE", 1)  # one point per block
+    assert np.array_equal(strategies.sightlines(surface, points), whole) and whole.any()

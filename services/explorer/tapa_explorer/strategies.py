@@ -1,7 +1,8 @@
 """Standing-point strategies of the TaPA paper, on the reachable points of a scene.
 
 Every strategy returns points that are reachable (the input set) and is deterministic for a
-seed. ``views`` then turns points into poses: 360 / D rotations by the unit angle D at each.
+seed. ``views`` then turns points into poses: 360 / D rotations by the unit angle D at each,
+or the headings the strategy chose for each point (coverage).
 
 * traversal: every reachable grid point;
 * random: a seeded sample of N % of the grid points (at least one);
@@ -9,12 +10,13 @@ seed. ``views`` then turns points into poses: 360 / D rotations by the unit angl
 * blockwise: K-means (seeded) over the reachable points for K = 1..max_k, K chosen at the
   elbow of the WCSS curve, each centroid snapped to its nearest reachable point (distinct);
 * coverage (not in the paper): views planned to see the room's surfaces with few images, from
-  the reachable grid alone. The grid cells next to reachable ones that are not reachable
-  themselves (furniture, counters, walls, objects on the floor) are the *surface*; a candidate
-  view is a reachable point with a heading (a multiple of D) and sees the surface cells within
-  its horizontal field of view and ``COVER_RANGE`` metres whose line of sight crosses only free
-  cells. Greedy set cover picks the view that sees the most cells not seen yet, until the best
-  adds under ``COVER_STOP`` of the surface any view can see. Only the chosen headings are taken.
+  the reachable grid alone. The grid cells within ``SURFACE_DEPTH`` of reachable ones that are
+  not reachable themselves (furniture, counters, walls, objects on the floor) are the
+  *surface*; a candidate view is a reachable point with a heading (a multiple of D) and sees
+  the surface cells within its horizontal field of view and ``COVER_RANGE`` metres whose line
+  of sight crosses only free cells. Greedy set cover picks the view that sees the most cells
+  not seen yet, until the best adds under ``COVER_STOP`` of the surface any view can see.
+  Only the chosen headings are taken.
 """
 
 from __future__ import annotations
@@ -39,6 +41,7 @@ VERTICAL_FOV = ExplorerConfig.fov
 COVER_RANGE = 1.5  # metres from the standing point to a surface cell's centre
 SURFACE_DEPTH = 0.5  # metres of furniture beyond the free floor's edge that a view can see over
 COVER_STOP = 0.03  # stop when the best next view adds less than this share of the seeable surface
+SAMPLES_AT_ONCE = 1 << 21  # sight-line samples computed in one block (about 100 MB of arrays)
 
 
 @dataclass
@@ -169,10 +172,16 @@ def sightlines(surface: Surface, points: Points) -> np.ndarray:
     what it looks at. A quarter of a cell is short enough to hit any cell the segment crosses
     deeper than a tenth of a cell from its sides (a chord past such a corner is over 0.28 cells).
     """
+    steps = int(math.ceil(4 * COVER_RANGE / surface.grid)) + 1
+    per_block = max(1, SAMPLES_AT_ONCE // max(1, len(surface.cells) * steps))  # bounded memory on fine grids
+    blocks = [points[i : i + per_block] for i in range(0, len(points), per_block)]
+    return np.concatenate([_sightlines(surface, block, steps) for block in blocks])
+
+
+def _sightlines(surface: Surface, points: Points, steps: int) -> np.ndarray:
     targets = surface.centres(surface.cells)
     delta = targets[None, :, :] - points[:, None, :]  # n × m × 2
     length = np.linalg.norm(delta, axis=-1)
-    steps = int(math.ceil(4 * COVER_RANGE / surface.grid)) + 1
     t = np.linspace(0.0, 1.0, steps)
     samples = points[:, None, None, :] + delta[:, :, None, :] * t[None, None, :, None]  # n × m × s × 2
     index = np.rint((samples - surface.origin) / surface.grid).astype(int)
@@ -225,7 +234,7 @@ def coverage(points: Points, params: ExploreParams) -> Selection:
     at: dict[int, list[float]] = {}
     for row in sorted(chosen):
         at.setdefault(row // turns, []).append(float((row % turns) * params.rotation))
-    seen = cover[chosen].any(axis=0) if chosen else np.zeros(len(surface.cells), dtype=bool)
+    seen = cover[chosen].any(axis=0)
     return Selection(
         points=points[list(at)],
         headings=list(at.values()),

@@ -16,7 +16,9 @@ from collections.abc import Iterator
 import psutil
 import pytest
 
+from tapa_shared import bus, keys
 from tapa_shared.acl import Credentials
+from tapa_shared.config import BusConfig
 from tapatest import VENV_BIN, bus_env, free_port, wait_until
 
 TAPA = str(VENV_BIN / "tapa")
@@ -83,6 +85,16 @@ def test_host_b_detectors_serve_host_a_and_host_a_outlives_host_b(host_a, tmp_pa
             assert {s: len(ids) for s, ids in hosts["hostB"].items()} == {"router": 1, "detector": 2, "planner": 1}
             assert {"router", "sim", "detector", "explorer", "planner", "gateway"} <= set(hosts["hostA"])
         assert any(r.startswith("hostB-") for r in _replicas(host_a)), "host B's detectors served host A"
+        # B's router holds B's processes to their rights: a detector there cannot pose as the gateway.
+        password = Credentials(copy).password("detector")
+        login = BusConfig(connect=[env_b["TAPA_BUS_CONNECT"]], user="detector", password=password)
+        with bus.open_session(login, "impostor") as impostor:
+            fake = impostor.liveliness().declare_token(keys.alive("gateway", "hostB-1"))
+            own = impostor.liveliness().declare_token(keys.alive("detector", "hostB-1"))
+            assert wait_until(lambda: "hostB-1" in _hosts(host_a)["hostB"].get("detector", []), timeout=30, step=0.5)
+            assert "gateway" not in _hosts(host_a)["hostB"], "a detector on host B posed as the gateway"
+            fake.undeclare()
+            own.undeclare()
         for env in (host_a, env_b):  # a plan through either router
             plan = _tapa(["plan", "Turn on the TV", "--objects", "Television,Sofa", "--json"], env, 120)
             assert plan.returncode == 0, plan.stderr

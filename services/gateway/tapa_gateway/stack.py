@@ -281,8 +281,8 @@ def _wait(
                     pass  # the router is still starting
             alive = live.keys() if live is not None else set()
             done = {name for name, key in fresh.items() if key in alive}
-            # Joining: a router token that is not ours shows that the link to the other host is up.
-            linked = not joined or any(k != fresh["router"] for k in alive if k.startswith("tapa/alive/router/"))
+            # Joining: a router token besides ours shows that the link to the other host is up.
+            linked = not joined or len(bus.instances_of(alive, "router")) > 1
             if progress:
                 progress(len(done), total)
             if len(done) == total and linked:

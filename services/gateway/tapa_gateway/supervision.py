@@ -145,6 +145,7 @@ def write_config(run: RunDir, programs: list[Program], node: str, cfg: Supervisi
         f"[eventlistener:{LISTENER}]",
         f"command={_value(shlex.join([sys.executable, '-m', __name__, str(run.restarts)]))}",
         "events=PROCESS_STATE_STARTING",
+        "stdout_logfile=NONE",  # its stdout is the event protocol, nothing to keep
         f"stderr_logfile={_value(str(run.logs / f'{LISTENER}.log'))}",
     ]
     for p in programs:

@@ -69,7 +69,8 @@ bench: $(STAMP)
 # The long fuzz, outside make test: 10,000 messages per queryable and schemathesis at 100 examples per
 # operation (positive and negative data) against a real stack; counts in benchmarks/results/fuzz.json.
 fuzz: $(STAMP)
-	TAPA_FUZZ_EXAMPLES=10000 TAPA_FUZZ_VARIANTS=10 TAPA_FUZZ_HTTP_EXAMPLES=100 TAPA_FUZZ_REPORT=benchmarks/results/fuzz.json \
+	TAPA_FUZZ_EXAMPLES=10000 TAPA_FUZZ_VARIANTS=10 TAPA_FUZZ_HTTP_EXAMPLES=100 \
+		TAPA_FUZZ_HTTP_PHASES=examples,coverage,fuzzing,stateful TAPA_FUZZ_REPORT=benchmarks/results/fuzz.json \
 		$(BIN)/python -m pytest -q -p no:cacheprovider -o timeout=0 tests/faults/test_fuzz.py
 
 clean:

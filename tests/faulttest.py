@@ -19,7 +19,7 @@ from hypothesis import strategies as st
 from tapa_shared import codec
 from tapa_shared.config import ServiceConfig
 from tapa_shared.endpoint import Endpoint
-from tapatest import wait_alive
+from tapatest import Stack, wait_alive
 
 # What "nothing came back" reads as; a service must answer every query, even a hostile one.
 NO_REPLY = "no_reply"
@@ -32,6 +32,15 @@ SCENE = "FloorPlan201"
 # A lying length header claims gigabytes that are not there: str32, bin32, array32, map32.
 LIES = (b"\xdb\xff\xff\xff\xff", b"\xc6\xff\xff\xff\xff", b"\xdd\xff\xff\xff\xff", b"\xdf\xff\xff\xff\xff")
 BAD_UTF8 = b"\xa3\xff\xfe\xc0"  # a 3-byte msgpack string that is not UTF-8
+
+
+# The stack's own processes and their instance ids (``Stack.start_all``).
+PROCESSES = {"router": None, "sim": None, "explorer": None, "planner": None, "gateway": None, "detector.1": "det1"}
+
+
+def failed(stack: Stack) -> dict[str, int]:
+    """Processes of the stack that ended with an error: a crash, a kill (input can cause neither else)."""
+    return {n: p.returncode for n, p in stack.procs.procs.items() if p.poll() not in (None, 0)}
 
 
 def max_request_bytes(service: str) -> int:

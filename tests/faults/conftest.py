@@ -10,10 +10,11 @@ from collections.abc import Iterator
 
 import httpx
 import pytest
+from faulttest import PROCESSES
 
 from tapa_shared import bus
 from tapa_shared.config import BusConfig
-from tapatest import Stack
+from tapatest import Stack, wait_alive
 
 
 @pytest.fixture(scope="session")
@@ -26,7 +27,14 @@ def fault_stack(tmp_path_factory) -> Iterator[Stack]:
 
 @pytest.fixture
 def fault_client(fault_stack: Stack):
+    """A session on the fault stack, after starting again any process that something outside the suite
+    stopped cleanly (exit 0: a SIGTERM; no payload can cause one). Crashes are not undone: see
+    ``faulttest.failed``."""
     session = bus.open_session(BusConfig(connect=[fault_stack.endpoint], connect_timeout_s=10), "fault-client")
+    for name, instance in PROCESSES.items():
+        if fault_stack.procs.procs[name].poll() == 0:
+            fault_stack.start(name, instance)
+            wait_alive(session, name.split(".")[0], timeout=120)
     yield session
     session.close()
 

@@ -7,7 +7,7 @@ Each one gets an error reply with the code that says what was wrong with the inp
 from __future__ import annotations
 
 import pytest
-from faulttest import BAD_UTF8, INPUT_CODES, LIES, ask, key_of, max_request_bytes, nested
+from faulttest import BAD_UTF8, INPUT_CODES, LIES, ask, failed, key_of, max_request_bytes, nested
 
 from tapa_shared import codec, keys
 from tapa_shared.endpoint import Endpoint
@@ -41,4 +41,4 @@ def test_hostile_payloads_get_the_right_error_code(fault_stack, fault_client, en
     make, encoding, code = CASES[case]
     got = ask(fault_client, key_of(endpoint, fault_client), make(max_request_bytes(endpoint.owner)), encoding)
     assert got == code if code else got in INPUT_CODES, f"{endpoint.name} answered {got!r} to {case}"
-    assert all(proc.poll() is None for proc in fault_stack.procs.procs.values()), "a process died"
+    assert not failed(fault_stack), "a process died"

@@ -18,7 +18,7 @@ from pathlib import Path
 from typing import Any
 
 import pytest
-from faulttest import NO_REPLY, ask, key_of, payloads
+from faulttest import NO_REPLY, ask, failed, key_of, payloads
 from hypothesis import HealthCheck, Phase, given, settings
 
 from tapa_shared import keys
@@ -29,6 +29,8 @@ EXAMPLES = int(os.environ.get("TAPA_FUZZ_EXAMPLES", "60"))
 # Messages sent per generated value (mutations of its encoding): generating is what costs, not sending.
 VARIANTS = int(os.environ.get("TAPA_FUZZ_VARIANTS", "3"))
 HTTP_EXAMPLES = int(os.environ.get("TAPA_FUZZ_HTTP_EXAMPLES", "5"))
+# The coverage phase sends every boundary value, real work at the largest sizes: the long run only.
+HTTP_PHASES = os.environ.get("TAPA_FUZZ_HTTP_PHASES", "examples,fuzzing,stateful")
 REPORT = os.environ.get("TAPA_FUZZ_REPORT", "")
 # Outcomes that are bugs: a handler that raised, a query nobody answered.
 BAD = ("internal", NO_REPLY)
@@ -84,11 +86,10 @@ def test_fuzzed_messages_are_answered_and_never_internal(fault_stack, fault_clie
             assert REPORT or outcome not in BAD, f"{endpoint.name}: {outcome} for {data[:200]!r} ({encoding})"
 
     one()
-    alive = {name: proc.poll() is None for name, proc in fault_stack.procs.procs.items()}
-    if not all(alive.values()):
-        outcomes["crashed"] += 1
+    crashed = failed(fault_stack)
+    outcomes["crashed"] += len(crashed)
     report["bus"][endpoint.name] = dict(outcomes)
-    assert all(alive.values()), f"a process died: {alive}"
+    assert not crashed, f"processes died: {crashed}"
     assert not any(outcomes[b] for b in BAD), dict(outcomes)
     # The service still does its job: a well-formed query after the storm gets an answer, not silence.
     assert ask(fault_client, key, b"{}", "application/json") != NO_REPLY
@@ -111,12 +112,17 @@ def test_schemathesis_positive_and_negative_data_find_no_server_errors(fault_sta
             "1",
             "--request-timeout",
             "120",
+            "--phases",
+            HTTP_PHASES,
+            # Positive data is sent (--mode all), but a schema-valid request may rightly be a 422: rules across
+            # fields or about the world (a scene or objects; a pose on free floor) are not in the schema, and
+            # JSON Schema calls 3.0 an integer where msgspec reads integers strictly, so positive_data_acceptance
+            # is not among the checks; nor are response times (wall clock) or the resource checks (they need
+            # links the API does not declare).
             "--checks",
-            "all",
-            # Schemathesis cannot know that a request for a scene it made up is rightly a 404, nor that
-            # a plan id it made up exists nowhere: those checks need links the API does not declare.
-            "--exclude-checks",
-            "use_after_free,ensure_resource_availability,ignored_auth,object_level_authorization",
+            "not_a_server_error,status_code_conformance,content_type_conformance,response_headers_conformance,"
+            "response_schema_conformance,negative_data_rejection,missing_required_header,unsupported_method,"
+            "allow_header_conformance",
             "--report",
             "har",
             "--report-har-path",

@@ -26,6 +26,8 @@ def test_a_replica_killed_mid_request_is_answered_by_another_once(processes, rou
         start(processes, router_endpoint, name)
     wait_alive(session, "echo", 2, timeout=30)
     client = Client(session, TESTER)
+    # Both tokens heard by this Client too, so that "doomed" is surely its first choice.
+    assert wait_until(lambda: client.instances("echo") == ["doomed", "r2"], 10)
     events: list[Progress] = []
     result: list = []
     thread = threading.Thread(target=lambda: result.append(ask(client, "hang", on_progress=events.append)))
@@ -45,6 +47,8 @@ def test_a_hung_replica_times_out_and_the_request_moves_on(processes, router_end
         start(processes, router_endpoint, name)
     wait_alive(session, "echo", 2, timeout=30)
     client = Client(session, TESTER)
+    # Both tokens heard by this Client too, so that "doomed" is surely its first choice.
+    assert wait_until(lambda: client.instances("echo") == ["doomed", "r2"], 10)
     events: list[Progress] = []
     reply = ask(client, "hang", timeout=2.0, on_progress=events.append)
     client.close()

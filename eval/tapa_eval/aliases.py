@@ -36,24 +36,8 @@ import functools
 import re
 from dataclasses import dataclass
 
+from tapa_shared.ithor import OBJECT_TYPES as KNOWN_TYPES
 from tapa_shared.plans import PERSON, natural_name, resolve_name
-
-# Every object type of the 120 iTHOR floor plans (AI2-THOR objectType).
-KNOWN_TYPES: tuple[str, ...] = (
-    "AlarmClock", "AluminumFoil", "Apple", "ArmChair", "BaseballBat", "BasketBall", "Bathtub", "BathtubBasin",
-    "Bed", "Blinds", "Book", "Boots", "Bottle", "Bowl", "Box", "Bread", "ButterKnife", "CD", "Cabinet", "Candle",
-    "CellPhone", "Chair", "Cloth", "CoffeeMachine", "CoffeeTable", "CounterTop", "CreditCard", "Cup", "Curtains",
-    "Desk", "DeskLamp", "Desktop", "DiningTable", "DishSponge", "DogBed", "Drawer", "Dresser", "Dumbbell", "Egg",
-    "Faucet", "Floor", "FloorLamp", "Footstool", "Fork", "Fridge", "GarbageBag", "GarbageCan", "HandTowel",
-    "HandTowelHolder", "HousePlant", "Kettle", "KeyChain", "Knife", "Ladle", "Laptop", "LaundryHamper", "Lettuce",
-    "LightSwitch", "Microwave", "Mirror", "Mug", "Newspaper", "Ottoman", "Painting", "Pan", "PaperTowelRoll", "Pen",
-    "Pencil", "PepperShaker", "Pillow", "Plate", "Plunger", "Poster", "Pot", "Potato", "RemoteControl", "RoomDecor",
-    "Safe", "SaltShaker", "ScrubBrush", "Shelf", "ShelvingUnit", "ShowerCurtain", "ShowerDoor", "ShowerGlass",
-    "ShowerHead", "SideTable", "Sink", "SinkBasin", "SoapBar", "SoapBottle", "Sofa", "Spatula", "Spoon",
-    "SprayBottle", "Statue", "Stool", "StoveBurner", "StoveKnob", "TVStand", "TableTopDecor", "TeddyBear",
-    "Television", "TennisRacket", "TissueBox", "Toaster", "Toilet", "ToiletPaper", "ToiletPaperHanger", "Tomato",
-    "Towel", "TowelHolder", "VacuumCleaner", "Vase", "Watch", "WateringCan", "Window", "WineBottle",
-)  # fmt: skip
 
 # Synonym phrase -> the types it may mean, best first. An entry for a type's own natural name
 # ("mug", "cup") widens that type too; every other type means only itself. Never copied from the

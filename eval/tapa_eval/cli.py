@@ -26,7 +26,7 @@ from tapa_shared.bus import setup_logging
 from tapa_shared.cli import fail, load_config
 from tapa_shared.config import BusConfig
 from tapa_shared.errors import TapaError
-from tapa_shared.schemas import PlanOptions
+from tapa_shared.schemas import PlanOptions, SearchOptions
 
 from .judge import judge as judge_plan
 from .remote import Remote
@@ -58,6 +58,8 @@ class Preset:
     objects: str
     planner: str
     grammar: bool = True
+    search: bool = True  # explore:*: look for each task's needs
+    needs: bool = True  # the planner answers "cannot" when a need is not in the list
 
 
 # The paper's comparisons on this system (Table 1 rows and the Table 2 image-collection strategies).
@@ -70,6 +72,8 @@ PRESETS: dict[str, Preset] = {
     "random-n1": Preset("explore:random:ratio=1,rotation=60", "bus"),
     "centre": Preset("explore:centre:rotation=60", "bus"),
     "blockwise-g0.75-d60": Preset("explore:blockwise:grid=0.75,rotation=60", "bus"),
+    # Before instruction-aware search and "cannot" answers: the list as exploration gives it.
+    "blockwise-plain": Preset("explore:blockwise:grid=0.75,rotation=60", "bus", search=False, needs=False),
     "openai": Preset("truth", "openai", grammar=False),  # the GPT-3.5 row: needs --openai-url/--openai-model
     "reference": Preset("truth", "reference", grammar=False),  # the oracle: the stored reference plans
 }
@@ -115,11 +119,13 @@ def _load(tasks_path: str, strict: bool, limit: int | None) -> tuple[list[Task],
     return (tasks[:limit] if limit else tasks), problems
 
 
-def _planner(kind: str, remote: Remote, cfg: EvalConfig, grammar: bool, seed: int, tasks_path: str) -> Planner:
+def _planner(
+    kind: str, remote: Remote, cfg: EvalConfig, grammar: bool, seed: int, tasks_path: str, needs: bool = True
+) -> Planner:
     from .planners import BusPlanner, FilePlanner, OpenAIPlanner
 
     if kind == "bus":
-        return BusPlanner(remote, PlanOptions(seed=seed, grammar=grammar))
+        return BusPlanner(remote, PlanOptions(seed=seed, grammar=grammar, needs=needs))
     if kind == "reference":
         return FilePlanner(reference_path(tasks_path), "reference plans")
     if kind.startswith("file:"):
@@ -131,11 +137,12 @@ def _planner(kind: str, remote: Remote, cfg: EvalConfig, grammar: bool, seed: in
     raise click.UsageError(f"--planner {kind!r}: use bus, openai, reference or file:PATH")
 
 
-def _source(objects: str, seed: int) -> ObjectSource:
+def _source(objects: str, seed: int, search: bool = True) -> ObjectSource:
     try:
-        return parse_object_source(objects, seed)
+        source = parse_object_source(objects, seed)
     except ValueError as exc:
         raise click.UsageError(str(exc)) from None
+    return dataclasses.replace(source, search=SearchOptions() if search and source.kind == "explore" else None)
 
 
 def _run_one(
@@ -241,25 +248,37 @@ def main() -> None:
     help="bus (tapa/planner/plan) | openai | reference (the tasks' reference plans) | file:PATH (JSONL {id, plan}).",
 )
 @click.option("--grammar/--no-grammar", default=True, show_default=True, help="Grammar-constrained decoding (bus).")
+@click.option(
+    "--search/--no-search",
+    default=True,
+    show_default=True,
+    help="explore:*: look for what each task's instruction needs (one exploration per task, not per scene).",
+)
+@click.option(
+    "--needs/--no-needs",
+    default=True,
+    show_default=True,
+    help="The planner answers 'cannot' when a needed object is not in the list (bus).",
+)
 @click.option("--label", help="Row label in the tables (default from the options).")
 @click.option("--out", type=click.Path(file_okay=False), help="Write results.json, report.md, report.png, latency.md.")
 @click.option("--json", "as_json", is_flag=True, help="Print the results as one JSON object on stdout.")
 @_common
 def run_cmd(
-    tasks_path, objects, planner_kind, grammar, label, out, as_json, config_path, seed, strict, limit, jobs,
-    openai_url, openai_model, openai_api, verbose,
+    tasks_path, objects, planner_kind, grammar, search, needs, label, out, as_json, config_path, seed, strict, limit,
+    jobs, openai_url, openai_model, openai_api, verbose,
 ) -> None:  # fmt: skip
     """Run one configuration: plan every task, judge it, summarise (Table 1 layout)."""
     from . import report
 
     _logging(verbose)
     bus_cfg, cfg = _eval_config(config_path, openai_url, openai_model, openai_api, jobs)
-    source = _source(objects, seed)
+    source = _source(objects, seed, search)
     tasks, problems = _load(tasks_path, strict, limit)
     label = label or f"{planner_kind}{'' if grammar or planner_kind != 'bus' else ' no-grammar'} / {objects}"
     try:
         with Remote(bus_cfg, cfg.explore_timeout_s, cfg.plan_timeout_s) as remote:
-            planner = _planner(planner_kind, remote, cfg, grammar, seed, tasks_path)
+            planner = _planner(planner_kind, remote, cfg, grammar, seed, tasks_path, needs)
             ready, scene_problems = prepare(tasks, remote)
             _report_problems(scene_problems, tasks_path, strict)
             res = _run_one(label, ready, problems + scene_problems, source, planner, remote, tasks_path, seed, cfg.jobs)
@@ -320,8 +339,8 @@ def compare_cmd(
             _report_problems(scene_problems, tasks_path, strict)
             for name in names:
                 preset = PRESETS[name]
-                planner = _planner(preset.planner, remote, cfg, preset.grammar, seed, tasks_path)
-                source = _source(preset.objects, seed)
+                planner = _planner(preset.planner, remote, cfg, preset.grammar, seed, tasks_path, preset.needs)
+                source = _source(preset.objects, seed, preset.search)
                 res = _run_one(
                     name, ready, problems + scene_problems, source, planner, remote, tasks_path, seed, cfg.jobs
                 )

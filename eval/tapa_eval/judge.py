@@ -10,6 +10,7 @@ step), ``goals_met``/``goals_total`` and ``success`` (executable and every goal 
 
 from __future__ import annotations
 
+import re
 from collections.abc import Sequence
 
 import msgspec
@@ -60,6 +61,10 @@ class Verdict(msgspec.Struct, kw_only=True):
     plan_length: int
     error: str = ""  # why no plan could be judged (objects or planner failed); the task then fails
     plan: str = ""  # the plan as judged (text; structured steps written out), so a run can be judged again
+    cannot: str = ""  # the planner's "cannot: ..." answer, if that is what it gave
+    infeasible: bool = False  # the task's needed object is absent: success is a "cannot" naming it
+    # The goal's types were all in the list the planner was shown (None: not known, e.g. judged again).
+    needed_in_list: bool | None = None
 
 
 def _parse_text(text: str, scene_types: Sequence[str]) -> tuple[list[PlanStep], list[str]]:
@@ -75,8 +80,15 @@ def _parse_text(text: str, scene_types: Sequence[str]) -> tuple[list[PlanStep], 
 def judge(
     task: Task, plan: str | Sequence[PlanStep], objects: Sequence[ObjectInfo], room: str = "", error: str = ""
 ) -> Verdict:
-    """Judge ``plan`` for ``task`` in the scene made of ``objects`` (ground truth). Never raises for a bad plan."""
+    """Judge ``plan`` for ``task`` in the scene made of ``objects`` (ground truth). Never raises for a bad plan.
+
+    A "cannot: no X was found" answer has no steps: it succeeds only for an infeasible task, and
+    only when X may mean one of the task's absent types.
+    """
     world = World(objects, task.init_predicates())
+    cannot = cannot_answer(plan) if isinstance(plan, str) else ""
+    if isinstance(plan, str) and cannot:
+        plan = ""
     if isinstance(plan, str):
         text = plan
         steps, unparsable = _parse_text(plan, sorted(world.types))
@@ -122,8 +134,28 @@ def judge(
         goals=goals,
         goals_met=met,
         goals_total=len(goals),
-        success=executable and met == len(goals),
+        success=_refused_rightly(task, cannot) if task.infeasible else executable and met == len(goals),
         plan_length=len(steps),
         error=error,
-        plan=text,
+        plan=cannot or text,
+        cannot=cannot,
+        infeasible=task.infeasible,
     )
+
+
+_CANNOT = re.compile(r"^\s*cannot\s*:\s*(.*\S)\s*$", re.IGNORECASE)
+_NAMED = re.compile(r"\bno\s+(.+?)(?=\s+and\s+no\b|\s+(?:was|were|is|are)\b|[.,;]|$)", re.IGNORECASE)
+
+
+def cannot_answer(text: str) -> str:
+    """The plan's "cannot: ..." line when the whole answer is one, else ""."""
+    lines = [line for line in text.splitlines() if line.strip()]
+    return lines[0].strip() if len(lines) == 1 and _CANNOT.match(lines[0]) else ""
+
+
+def _refused_rightly(task: Task, cannot: str) -> bool:
+    match = _CANNOT.match(cannot)
+    if not match:
+        return False
+    named = {t for name in _NAMED.findall(match.group(1)) for t in aliases.resolve(name).types}
+    return bool(named & set(task.absent))

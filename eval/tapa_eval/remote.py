@@ -23,6 +23,7 @@ from tapa_shared.schemas import (
     PlanReply,
     PlanRequest,
     ScenesRequest,
+    SearchOptions,
     TruthReply,
     TruthRequest,
 )
@@ -76,9 +77,22 @@ class Remote:
         return self._truth[scene]
 
     def explore(
-        self, scene: str, strategy: str, params: ExploreParams, on_progress: OnProgress | None = None
+        self,
+        scene: str,
+        strategy: str,
+        params: ExploreParams,
+        on_progress: OnProgress | None = None,
+        instruction: str = "",
+        search: SearchOptions | None = None,
     ) -> ExploreReply:
-        request = ExploreRequest(scene=scene, strategy=strategy, params=params)  # type: ignore[arg-type]
+        """Explore ``scene``; with an ``instruction`` and ``search`` enabled, also look for what it needs."""
+        request = ExploreRequest(
+            scene=scene,
+            strategy=strategy,  # type: ignore[arg-type]
+            params=params,
+            instruction=instruction,
+            search=search or SearchOptions(enabled=False),
+        )
         cache_key = msgspec.msgpack.encode(request)
         with self._explore_lock:
             if cache_key not in self._explored:

@@ -57,7 +57,19 @@ def _failure_rows(res: Results) -> list[list[str]]:
         row("unparsable lines %", lambda b: _pct(b.unparsable_rate)),
         row("no plan (error) %", lambda b: _pct(b.error_rate)),
         row("mean plan length", lambda b: f"{b.mean_plan_length:.2f}"),
+        row("'cannot' although feasible %", lambda b: _pct(b.cannot_rate)),
+        row("needed objects all listed %", lambda b: "–" if b.needed_recall is None else _pct(b.needed_recall)),
         row("tasks", lambda b: str(b.n_tasks)),
+    ]
+
+
+def _infeasible_line(s) -> list[str]:
+    if not s.n_infeasible:
+        return []
+    return [
+        f"Infeasible tasks (a needed object absent; not counted above): {s.n_infeasible}, "
+        f"answered 'cannot' naming it: {_pct(s.infeasible_success_rate)} %.",
+        "",
     ]
 
 
@@ -93,8 +105,9 @@ def markdown(res: Results) -> str:
         *_table(["", *ROOM_LABELS.values(), "All"], _failure_rows(res)),
         "",
     ]
+    lines += _infeasible_line(s)
     if s.mean_images:
-        lines += [f"Images per scene (explorer): {s.mean_images:.1f}.", ""]
+        lines += [f"Images per exploration (explorer, search included): {s.mean_images:.1f}.", ""]
     lines += ["## Per task", ""]
     rows = [
         [
@@ -201,11 +214,13 @@ def comparison_markdown(runs: Sequence[Results], tasks: str) -> str:
             _pct(r.summary.error_rate),
             f"{r.summary.mean_plan_length:.2f}",
             f"{r.summary.mean_images:.1f}" if r.summary.mean_images else "–",
+            "–" if r.summary.needed_recall is None else _pct(r.summary.needed_recall),
+            _pct(r.summary.infeasible_success_rate) if r.summary.n_infeasible else "–",
             str(r.summary.n_tasks),
         ]
         for r in runs
     ]
     header = ["run", "objects", "halluc. %", "counterf. %", "exec. %", "goals %", "no plan %", "steps", "images"]
-    header.append("tasks")
+    header += ["needed listed %", "infeasible 'cannot' %", "tasks"]
     lines += _table(header, rows)
     return "\n".join([*lines, "", "Latency: `latency.md`.", ""])

@@ -22,7 +22,7 @@ from typing import TYPE_CHECKING
 import msgspec
 
 from tapa_shared.errors import ErrorCode, TapaError
-from tapa_shared.schemas import ExploreParams, PlanStep, TruthReply
+from tapa_shared.schemas import ExploreParams, PlanStep, SearchOptions, TruthReply
 
 from .executor import FLOOR, World
 from .judge import Verdict, judge
@@ -46,6 +46,7 @@ class ObjectSource:
     strategy: str = ""
     params: ExploreParams | None = None
     lists: dict[str, list[str]] | None = None  # file: scene -> names
+    search: SearchOptions | None = None  # explore: look for each task's needs (None: no search)
 
 
 def parse_object_source(spec: str, seed: int = 0) -> ObjectSource:
@@ -90,8 +91,10 @@ def truth_names(truth: TruthReply) -> list[str]:
     return sorted({o.object_type for o in truth.objects} - {FLOOR})
 
 
-def object_list(source: ObjectSource, remote: Remote, truth: TruthReply) -> tuple[list[str], int]:
-    """The names the planner is shown for this scene, and how many images the explorer took."""
+def object_list(
+    source: ObjectSource, remote: Remote, truth: TruthReply, instruction: str = ""
+) -> tuple[list[str], int]:
+    """The names the planner is shown for this scene, and how many images the explorer took (search included)."""
     if source.kind == "truth":
         return truth_names(truth), 0
     if source.kind == "none":
@@ -102,7 +105,7 @@ def object_list(source: ObjectSource, remote: Remote, truth: TruthReply) -> tupl
             raise TapaError(ErrorCode.INVALID, f"{source.spec} has no object list for {truth.scene}")
         return list(source.lists[truth.scene]), 0
     assert source.params is not None
-    reply = remote.explore(truth.scene, source.strategy, source.params)
+    reply = remote.explore(truth.scene, source.strategy, source.params, instruction=instruction, search=source.search)
     return [o.name for o in reply.objects], reply.n_images
 
 
@@ -119,12 +122,18 @@ class RoomSummary(msgspec.Struct, kw_only=True):
     unparsable_rate: float  # share of plans with lines that are not steps
     error_rate: float  # share of tasks with no plan (planner or explorer failed)
     mean_plan_length: float
+    cannot_rate: float = 0.0  # share answered "cannot" although the task could be done
+    needed_recall: float | None = None  # share whose goal types were all in the list shown (None: unknown)
 
 
 class Summary(RoomSummary, kw_only=True):
     per_room: dict[str, RoomSummary]
     room_avg_success_rate: float  # mean of the room rates: the paper's "Avg" column
     mean_images: float = 0.0  # images per scene taken by the explorer (explore:* only)
+    # Infeasible tasks (a needed object absent) are left out of every rate above; success there is a
+    # "cannot" answer naming the absent object.
+    n_infeasible: int = 0
+    infeasible_success_rate: float = 0.0
 
 
 class Skipped(msgspec.Struct, kw_only=True):
@@ -157,6 +166,7 @@ def _share(flags: Sequence[bool]) -> float:
 
 def _room_summary(verdicts: Sequence[Verdict]) -> RoomSummary:
     goals_total = sum(v.goals_total for v in verdicts)
+    known = [v.needed_in_list for v in verdicts if v.needed_in_list is not None]
     return RoomSummary(
         n_tasks=len(verdicts),
         success_rate=_share([v.success for v in verdicts]),
@@ -167,10 +177,14 @@ def _room_summary(verdicts: Sequence[Verdict]) -> RoomSummary:
         unparsable_rate=_share([bool(v.unparsable) for v in verdicts]),
         error_rate=_share([bool(v.error) for v in verdicts]),
         mean_plan_length=round(statistics.fmean(v.plan_length for v in verdicts), 4) if verdicts else 0.0,
+        cannot_rate=_share([bool(v.cannot) for v in verdicts]),
+        needed_recall=_share(known) if known else None,
     )
 
 
-def summarize(verdicts: Sequence[Verdict], images: Sequence[int] = ()) -> Summary:
+def summarize(all_verdicts: Sequence[Verdict], images: Sequence[int] = ()) -> Summary:
+    verdicts = [v for v in all_verdicts if not v.infeasible]
+    infeasible = [v for v in all_verdicts if v.infeasible]
     per_room = {room: _room_summary([v for v in verdicts if v.room == room]) for room in ROOMS}
     per_room = {room: s for room, s in per_room.items() if s.n_tasks}
     overall = _room_summary(verdicts)
@@ -180,6 +194,8 @@ def summarize(verdicts: Sequence[Verdict], images: Sequence[int] = ()) -> Summar
         per_room=per_room,
         room_avg_success_rate=room_avg,
         mean_images=round(statistics.fmean(images), 4) if images else 0.0,
+        n_infeasible=len(infeasible),
+        infeasible_success_rate=_share([v.success for v in infeasible]),
     )
 
 
@@ -243,9 +259,9 @@ def run(
         plan: str | list[PlanStep] = ""
         t1 = plan_seconds = 0.0
         try:
-            objects, n_images = object_list(source, remote, truth)
+            objects, n_images = object_list(source, remote, truth, task.instruction)
             if source.kind == "explore":
-                images[truth.scene] = n_images
+                images[task.id if source.search else truth.scene] = n_images
             t1 = time.perf_counter()
             result = planner.plan(task, objects)
             plan, plan_seconds = result.plan, result.seconds or (time.perf_counter() - t1)
@@ -255,6 +271,9 @@ def run(
             error = f"{exc.code}: {exc.message}"
         t2 = time.perf_counter()
         verdict = judge(task, plan, truth.objects, truth.room, error)
+        if source.kind != "none" and not error and not task.infeasible:
+            shown = set(objects)
+            verdict.needed_in_list = all(shown & set(types) for types in task.types())
         t3 = time.perf_counter()
         if on_task:
             with reporting:

@@ -7,6 +7,9 @@ One task a line::
 
 Optional fields: ``init`` (predicates that hold at the start where the scene is not in its
 default state: everything off, closed, whole and empty), ``room`` and ``notes`` (informative).
+An *infeasible* task names, in ``absent``, the types it needs that the scene does not have (a
+banana in a bathroom); its ``goal`` may be empty, and only a "cannot" answer naming one of them
+succeeds.
 Other fields are ignored, so files may carry more. Blank lines and lines starting with ``#`` are
 skipped. A bad line is a ``Problem`` with its line number, never an exception.
 
@@ -56,7 +59,12 @@ class Task(msgspec.Struct, kw_only=True):
     instruction: str
     goal: list
     init: list = []
+    absent: list[str] = []  # types the task needs and the scene lacks: only "cannot" succeeds
     line: int = 0
+
+    @property
+    def infeasible(self) -> bool:
+        return bool(self.absent)
 
     def goal_items(self) -> list[tuple[list, Predicate]]:
         return [(raw, parse_predicate(raw)) for raw in self.goal]
@@ -111,8 +119,15 @@ def parse_task(text: str, line: int) -> Task:
     if not _SCENE.match(scene):
         raise TaskError(f"scene {scene!r} is not a scene id (letters, digits, '_', '-', '.')")
     instruction = _field(data, "instruction", str)
-    goal = _field(data, "goal", list)
-    if not goal:
+    absent = data.get("absent", [])
+    if not isinstance(absent, list):
+        raise TaskError(f"field 'absent' must be a list of types, got {absent!r}")
+    if absent:
+        _type_set(absent, "field 'absent'")
+    goal = data.get("goal", []) if absent else _field(data, "goal", list)
+    if not isinstance(goal, list):
+        raise TaskError(f"field 'goal' must be a list of conditions, got {goal!r}")
+    if not goal and not absent:
         raise TaskError("goal must list at least one condition")
     for raw in goal:
         parse_predicate(raw)
@@ -121,7 +136,7 @@ def parse_task(text: str, line: int) -> Task:
         raise TaskError(f"field 'init' must be a list of conditions, got {init!r}")
     for raw in init:
         parse_predicate(raw, INIT_PREDICATES)
-    return Task(id=task_id, scene=scene, instruction=instruction, goal=goal, init=init, line=line)
+    return Task(id=task_id, scene=scene, instruction=instruction, goal=goal, init=init, absent=absent, line=line)
 
 
 def _json_lines(text: str) -> Iterable[tuple[int, str]]:
@@ -171,7 +186,10 @@ def check_in_scene(task: Task, world: World) -> list[Problem]:
             if not world.present(types):
                 names = " or ".join(types)
                 problems.append(Problem(task.line, task.id, f"init type {names} does not exist in {task.scene}"))
-    if not problems and all(world.holds(name, args) for _, (name, args) in task.goal_items()):
+    for absent in task.absent:
+        if world.present((absent,)):
+            problems.append(Problem(task.line, task.id, f"'absent' type {absent} exists in {task.scene}"))
+    if not problems and not task.infeasible and all(world.holds(n, a) for _, (n, a) in task.goal_items()):
         problems.append(Problem(task.line, task.id, "every goal condition already holds before any step", False))
     return problems
 

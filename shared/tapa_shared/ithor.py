@@ -33,6 +33,23 @@ ROOM_TYPES = tuple(r.room for r in ROOMS)
 PLANS_PER_ROOM = 30
 SPLITS: dict[str, range] = {"train": range(1, 21), "val": range(21, 26), "test": range(26, 31)}
 
+# Every object type of the 120 iTHOR floor plans (AI2-THOR objectType).
+OBJECT_TYPES: tuple[str, ...] = (
+    "AlarmClock", "AluminumFoil", "Apple", "ArmChair", "BaseballBat", "BasketBall", "Bathtub", "BathtubBasin",
+    "Bed", "Blinds", "Book", "Boots", "Bottle", "Bowl", "Box", "Bread", "ButterKnife", "CD", "Cabinet", "Candle",
+    "CellPhone", "Chair", "Cloth", "CoffeeMachine", "CoffeeTable", "CounterTop", "CreditCard", "Cup", "Curtains",
+    "Desk", "DeskLamp", "Desktop", "DiningTable", "DishSponge", "DogBed", "Drawer", "Dresser", "Dumbbell", "Egg",
+    "Faucet", "Floor", "FloorLamp", "Footstool", "Fork", "Fridge", "GarbageBag", "GarbageCan", "HandTowel",
+    "HandTowelHolder", "HousePlant", "Kettle", "KeyChain", "Knife", "Ladle", "Laptop", "LaundryHamper", "Lettuce",
+    "LightSwitch", "Microwave", "Mirror", "Mug", "Newspaper", "Ottoman", "Painting", "Pan", "PaperTowelRoll", "Pen",
+    "Pencil", "PepperShaker", "Pillow", "Plate", "Plunger", "Poster", "Pot", "Potato", "RemoteControl", "RoomDecor",
+    "Safe", "SaltShaker", "ScrubBrush", "Shelf", "ShelvingUnit", "ShowerCurtain", "ShowerDoor", "ShowerGlass",
+    "ShowerHead", "SideTable", "Sink", "SinkBasin", "SoapBar", "SoapBottle", "Sofa", "Spatula", "Spoon",
+    "SprayBottle", "Statue", "Stool", "StoveBurner", "StoveKnob", "TVStand", "TableTopDecor", "TeddyBear",
+    "Television", "TennisRacket", "TissueBox", "Toaster", "Toilet", "ToiletPaper", "ToiletPaperHanger", "Tomato",
+    "Towel", "TowelHolder", "VacuumCleaner", "Vase", "Watch", "WateringCan", "Window", "WineBottle",
+)  # fmt: skip
+
 
 def scene_name(group: RoomGroup, local: int) -> str:
     """``FloorPlan<base + local>`` for the ``local``-th plan (1-based) of a room group."""

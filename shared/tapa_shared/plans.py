@@ -23,7 +23,7 @@ from collections.abc import Iterable, Sequence
 
 import msgspec
 
-from .schemas import ATOMIC_ACTIONS, PlanStep
+from .schemas import ATOMIC_ACTIONS, PlanReply, PlanStep
 
 PERSON = "person"  # target for handing an object over to the user; not a scene type
 DONE = "Done"
@@ -133,6 +133,16 @@ def format_plan(steps: Iterable[PlanStep]) -> str:
     """Every step on its own line, then ``Done``."""
     lines = [format_step(s.index, s.action, s.targets, s.text) for s in steps]
     return "\n".join([*lines, DONE])
+
+
+def format_answer(reply: PlanReply) -> str:
+    """A plan reply as people read it: its "cannot: ..." line, or its plan and what it did without."""
+    if reply.cannot:
+        return reply.cannot
+    text = format_plan(reply.steps)
+    if reply.skipped:
+        text += f"\n(done without what was not found: {', '.join(reply.skipped)})"
+    return text
 
 
 class ParsedPlan(msgspec.Struct, kw_only=True):

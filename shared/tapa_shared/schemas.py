@@ -213,6 +213,14 @@ class DetectReply(Message):
     timings: dict[str, float] = {}  # seconds: decode, detect, total
 
 
+class NeedInfo(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
+    """Something an instruction needs (``tapa_shared.needs``): any of ``types`` meets it."""
+
+    word: str  # as the instruction says it, or the tool its task needs ("knife")
+    types: list[str]
+    implied: bool = False
+
+
 # --- explorer --------------------------------------------------------------------------
 
 Strategy = Literal["traversal", "random", "centre", "blockwise", "coverage"]
@@ -237,10 +245,21 @@ class ExploreParams(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
     confident_score: Annotated[float, Meta(ge=0.0, le=1.0)] = 0.7
 
 
+class SearchOptions(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
+    """Instruction-aware search: more views for what the instruction needs and the exploration missed."""
+
+    enabled: bool = True
+    max_images: Annotated[int, Meta(ge=1, le=64)] = 12  # extra images at most
+    budget_s: Annotated[float, Meta(gt=0.0, le=600.0)] = 60.0  # and at most this long
+
+
 class ExploreRequest(Message):
     scene: SceneId
     strategy: Strategy = "blockwise"
     params: ExploreParams = msgspec.field(default_factory=ExploreParams)
+    # What the exploration is for: with search enabled, the objects it needs are looked for until seen.
+    instruction: Annotated[str, Meta(max_length=2000)] = ""
+    search: SearchOptions = msgspec.field(default_factory=SearchOptions)
 
 
 class ObjectEvidence(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
@@ -251,6 +270,17 @@ class ObjectEvidence(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
     points: int = 0  # distinct standing points it was seen from
     raw_labels: list[str] = []  # backend labels that were mapped onto this name
     positions: list[tuple[float, float, float]] = []  # where it was seen (x, y, z), one per place, with depth
+
+
+class SearchReport(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
+    """What a search looked for (need words), how many extra images it took and what it found."""
+
+    needed: list[NeedInfo]  # what the instruction needs that this room's vocabulary has
+    searched: list[str]  # needs the exploration had missed
+    images: int = 0
+    found: list[str] = []
+    missing: list[str] = []  # searched for and still not seen
+    stopped: str = ""  # why it stopped early: "max_images", "budget_s", "no views left"; "" when all were found
 
 
 class ViewRecord(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
@@ -281,6 +311,7 @@ class ExploreReply(Message):
     k: int = 0  # block-wise: number of clusters chosen by the elbow
     wcss: list[float] = []  # block-wise: WCSS for K = 1.. (the elbow curve)
     views: list[ViewRecord] = []
+    search: SearchReport | None = None  # when the request had an instruction and search enabled
 
 
 # --- planner ---------------------------------------------------------------------------
@@ -292,6 +323,9 @@ class PlanOptions(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
     max_steps: Annotated[int, Meta(ge=1, le=15)] = 15
     temperature: Annotated[float, Meta(ge=0.0, le=2.0)] = 0.0
     max_tokens: Annotated[int, Meta(ge=16, le=2048)] = 512
+    # Check the instruction's needs (tapa_shared.needs) against the list: a needed object that is not
+    # there is a "cannot" answer, never a plan for a stand-in. Off: plan from the list whatever it lacks.
+    needs: bool = True
 
 
 class PlanRequest(Message):
@@ -326,6 +360,11 @@ class PlanReply(Message):
     # Every target was constrained to the object list (the grammar was on). False: a free-text plan,
     # whose targets may name objects that are not there (unknown_targets) or, with no list, anything.
     grounded: bool = True
+    needs: list[NeedInfo] = []  # what the instruction needs (options.needs)
+    missing: list[str] = []  # the needs (their words) that are not in the object list
+    # Not empty: the task cannot be done without what is missing ("cannot: no apple was found"); no steps.
+    cannot: str = ""
+    skipped: list[str] = []  # missing needs the plan does without (a task done in part)
 
 
 # --- gateway ---------------------------------------------------------------------------
@@ -340,6 +379,8 @@ class GatewayPlanRequest(Message):
     params: ExploreParams = msgspec.field(default_factory=ExploreParams)
     options: PlanOptions = msgspec.field(default_factory=PlanOptions)
     refresh: bool = False  # explore again even if the scene has a stored object list
+    # Look for what the instruction needs when exploring; a stored list that lacks it is explored again.
+    search: SearchOptions = msgspec.field(default_factory=SearchOptions)
 
 
 class GatewayPlanReply(Message):

@@ -31,7 +31,8 @@ def mixed_plans(tmp_path_factory):
     path = tmp_path_factory.mktemp("plans") / "mixed.jsonl"
     with path.open("w") as f:
         for i, t in enumerate(tasks):
-            plan = format_plan(refs[t.id])
+            ref = refs[t.id]
+            plan = ref if isinstance(ref, str) else format_plan(ref)  # an infeasible task's is its "cannot"
             if i % 3 == 0:
                 plan = TV_PLAN
             elif i % 5 == 0:
@@ -51,7 +52,9 @@ def test_run_json_has_the_stable_fields(sim, router_endpoint, mixed_plans):
     assert out.returncode == 0, out.stderr
     res = json.loads(out.stdout)
     summary = res["summary"]
-    assert summary["n_tasks"] == len(res["tasks"]) >= 60
+    infeasible = [t for t in res["tasks"] if t["infeasible"]]
+    assert summary["n_tasks"] == len(res["tasks"]) - len(infeasible) >= 60  # infeasible ones count apart
+    assert summary["n_infeasible"] == len(infeasible) >= 12
     for key in ("success_rate", "hallucination_rate", "counterfactual_rate"):
         assert 0.0 <= summary[key] <= 1.0
     assert set(summary["per_room"]) == {"Kitchen", "LivingRoom", "Bedroom", "Bathroom"}

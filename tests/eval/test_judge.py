@@ -182,3 +182,22 @@ def test_any_text_is_judged_never_raises(lines):
     verdict = judge(COFFEE, "\n".join(lines), kitchen())
     assert verdict.goals_total == 2 and verdict.plan_length == len(verdict.steps)
     assert not verdict.success or verdict.executable
+
+
+APPLE_IN_FRIDGE = Task(id="x", scene="Mini", instruction="Put the apple in the fridge.", goal=[], absent=["Apple"])
+
+
+def test_an_infeasible_task_succeeds_only_with_a_cannot_naming_what_is_absent():
+    right = judge(APPLE_IN_FRIDGE, "cannot: no apple was found", kitchen())
+    assert (right.success, right.infeasible, right.cannot) == (True, True, "cannot: no apple was found")
+    assert right.plan_length == 0
+    assert judge(APPLE_IN_FRIDGE, "Cannot: no apples and no fridge were found.", kitchen()).success
+    assert not judge(APPLE_IN_FRIDGE, "cannot: no mug was found", kitchen()).success  # names the wrong thing
+    plan = format_plan([PlanStep(index=1, action="Grasp", targets=["Mug"], text="Grasp the mug")])
+    assert not judge(APPLE_IN_FRIDGE, plan, kitchen()).success  # a plan for a stand-in
+
+
+def test_a_cannot_for_a_feasible_task_is_a_failure():
+    verdict = judge(COFFEE, "cannot: no mug was found", kitchen())
+    assert (verdict.success, verdict.executable, verdict.cannot) == (False, False, "cannot: no mug was found")
+    assert verdict.goals_met == 0

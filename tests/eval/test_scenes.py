@@ -32,7 +32,7 @@ def test_validation_set_covers_every_scene_and_room(validation, truth):
     rooms = {truth(t.scene).room for t in tasks}
     assert rooms == {"Kitchen", "LivingRoom", "Bedroom", "Bathroom"}
     assert set(plans) == {t.id for t in tasks}
-    lengths = sorted(len(p) for p in plans.values())
+    lengths = sorted(len(p) for p in plans.values() if not isinstance(p, str))
     assert lengths[0] <= 2 and lengths[-1] >= 10  # from "turn off the light" to "make a sandwich"
 
 
@@ -41,6 +41,9 @@ def test_every_reference_plan_succeeds_as_steps_and_as_text(validation, truth):
     for t in tasks:
         scene = truth(t.scene)
         world = World(scene.objects, t.init_predicates())
+        if t.infeasible:  # its reference is the "cannot" answer naming what is absent
+            assert judge(t, plans[t.id], scene.objects, scene.room).success, t.id
+            continue
         assert not all(world.holds(n, a) for _, (n, a) in t.goal_items()), f"{t.id}: goal met before any step"
         for plan in (plans[t.id], format_plan(plans[t.id])):
             verdict = judge(t, plan, scene.objects, scene.room)

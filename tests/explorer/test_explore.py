@@ -24,6 +24,7 @@ from tapa_shared.schemas import (
     Progress,
     ReachableReply,
     ReachableRequest,
+    SearchOptions,
     TruthReply,
     TruthRequest,
 )
@@ -151,3 +152,42 @@ def test_without_a_detector_the_exploration_says_to_start_one(processes):
     out = subprocess.run(args, capture_output=True, text=True, env=env, timeout=60)
     assert out.returncode == 1
     assert "no detector instance is alive" in out.stderr and "tapa-detector serve" in out.stderr
+
+
+CANDLE = "Light a candle and turn off the light."
+
+
+def _search(session, scene: str, instruction: str, **search) -> tuple[list[Progress], ExploreReply]:
+    message = ExploreRequest(scene=scene, instruction=instruction, search=SearchOptions(**search))
+    items = list(request_stream(session, keys.EXPLORER_EXPLORE.key(), message, ExploreStream, timeout=300))
+    return [i for i in items if isinstance(i, Progress)], items[-1]
+
+
+def test_search_finds_the_needed_object_blockwise_missed(stack):
+    _, plain = _search(stack, "FloorPlan423", CANDLE, enabled=False)
+    assert "Candle" not in [o.name for o in plain.objects] and plain.search is None
+
+    progress, found = _search(stack, "FloorPlan423", CANDLE)
+    assert "Candle" in [o.name for o in found.objects]
+    report = found.search
+    assert (report.searched, report.found, report.missing, report.stopped) == (["candle"], ["candle"], [], "")
+    assert [n.word for n in report.needed] == ["candle", "light"]
+    assert 0 < report.images <= 12 and found.n_images == plain.n_images + report.images == len(found.views)
+    assert len({v.frame_id for v in found.views}) == found.n_images
+    searching = [p for p in progress if p.stage == "search"]
+    assert len(searching) == 1 and "candle" in searching[0].message
+    assert plain.poses == found.poses[: plain.n_images]  # the search only adds views
+
+
+def test_search_is_bounded_and_says_why_it_stopped(stack):
+    _, reply = _search(stack, "FloorPlan423", "Put the teddy bear on the sofa.", max_images=2)
+    assert reply.search.searched == []  # a bathroom has no teddy bear to look for: nothing searched
+    _, bounded = _search(stack, "FloorPlan425", "Hand me the plunger.", max_images=2)
+    report = bounded.search
+    assert (report.searched, report.missing) == (["plunger"], ["plunger"])
+    assert (report.images, report.stopped) == (2, "max_images")
+    for bad in (SearchOptions(max_images=0), SearchOptions(max_images=65), SearchOptions(budget_s=0.0)):
+        message = ExploreRequest(scene="FloorPlan423", instruction=CANDLE, search=bad)  # msgspec: not checked here
+        with pytest.raises(TapaError) as info:
+            request(stack, keys.EXPLORER_EXPLORE.key(), message, ExploreReply, timeout=30)
+        assert info.value.code == ErrorCode.INVALID, bad

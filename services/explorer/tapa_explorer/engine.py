@@ -19,9 +19,10 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import msgspec
+import numpy as np
 import zenoh
 
-from tapa_shared import keys
+from tapa_shared import keys, needs
 from tapa_shared.bus import Emit
 from tapa_shared.client import Client
 from tapa_shared.endpoint import Endpoint
@@ -37,15 +38,18 @@ from tapa_shared.schemas import (
     FrameReply,
     FrameRequest,
     Message,
+    NeedInfo,
+    ObjectEvidence,
     Pose,
     Progress,
     ReachableReply,
     ReachableRequest,
+    SearchReport,
     ViewRecord,
     VocabularyRequest,
 )
 
-from . import fusion, strategies
+from . import fusion, search, strategies
 from .config import ExplorerConfig
 from .geometry import Point3, locate
 
@@ -133,7 +137,8 @@ class Explorer:
         """Explore one scene: ``emit`` gets a ``plan`` Progress, then one ``view`` Progress per view."""
         exploration = Exploration.plan(self, request, emit or _ignore, on_view)
         exploration.view_all()
-        return exploration.reply()
+        report = exploration.look_for_needs() if request.instruction and request.search.enabled else None
+        return exploration.reply(report)
 
     def close(self) -> None:
         self.client.close()
@@ -153,6 +158,7 @@ class Exploration:
     on_view: OnView | None
     marks: dict[str, float]  # perf_counter() as each phase ended, for the reply's timings
     results: dict[str, ViewResult] = field(default_factory=dict)  # by frame id: a frame counts once
+    extra_points: list[tuple[float, float]] = field(default_factory=list)  # standing points of the search
 
     @classmethod
     def plan(cls, explorer: Explorer, request: ExploreRequest, emit: Emit, on_view: OnView | None) -> Exploration:
@@ -163,7 +169,7 @@ class Exploration:
         reach = explorer.sim(keys.SIM_REACHABLE, ReachableRequest(grid=params.grid), scene=request.scene)
         reachable = time.perf_counter()
         selection = strategies.select(request.strategy, reach.positions, params)
-        poses = strategies.views(selection.points, params)
+        poses = strategies.views(selection.points, params, selection.headings)
         if len(poses) > explorer.config.max_views:
             raise TapaError(
                 ErrorCode.INVALID,
@@ -252,12 +258,17 @@ class Exploration:
         )
 
     def view_all(self) -> None:
-        """Every view, ``frame_workers`` at once; the first failure cancels the views not started yet."""
+        """Every view planned so far; ``viewed`` marks when they are in."""
         points, total = len(self.selection.points), len(self.poses)
         self.emit(Progress(stage="plan", total=total, message=f"{points} points, {total} views"))
+        self._view(range(total))
+        self.marks["viewed"] = time.perf_counter()
+
+    def _view(self, indices: range) -> None:
+        """Views ``indices``, ``frame_workers`` at once; the first failure cancels the views not started yet."""
         workers = max(1, self.explorer.config.frame_workers)
         with ThreadPoolExecutor(max_workers=workers, thread_name_prefix="view") as pool:
-            futures = [pool.submit(self.view, i) for i in range(total)]
+            futures = [pool.submit(self.view, i) for i in indices]
             try:
                 for future in as_completed(futures):
                     self.collect(future.result())
@@ -265,13 +276,82 @@ class Exploration:
                 for f in futures:
                     f.cancel()
                 raise
-        self.marks["viewed"] = time.perf_counter()
 
-    def reply(self) -> ExploreReply:
+    def fused(self) -> tuple[list[ObjectEvidence], list[str]]:
+        ordered = sorted(self.results.values(), key=lambda v: v.index)
+        views = [fusion.View(v.index, v.point, v.detect.detections, v.locations) for v in ordered]
+        return fusion.fuse(views, self.params)
+
+    def look_for_needs(self) -> SearchReport:
+        """Look for what the instruction needs and the views so far missed, within the request's bounds.
+
+        Needs are read against this room's vocabulary (a bathroom is never searched for a fridge).
+        Views go in batches of ``frame_workers``, best candidates first; the search stops when
+        everything is found, at ``max_images`` or past ``budget_s``.
+        """
+        options = self.request.search
+        words = set(self.vocabulary)
+        needed = []
+        for need in needs.needs_of(self.request.instruction):
+            here = tuple(t for t in need.types if t in words)
+            if here:
+                needed.append(needs.Need(need.word, here, need.implied, need.place))
+        objects, _ = self.fused()
+        names = [o.name for o in objects]
+        missing = [n for n in needed if not n.met_by(names)]
+        report = SearchReport(
+            needed=[NeedInfo(word=n.word, types=list(n.types), implied=n.implied) for n in needed],
+            searched=[n.word for n in missing],
+        )
+        if not missing:
+            return report
+        deadline = time.perf_counter() + options.budget_s
+        eye = next(iter(self.results.values())).frame.camera.height
+        standing = [(float(x), float(z)) for x, z in self.selection.points]
+        # Stand where the target is best seen from: on a finer grid than the exploration's, if that is coarse.
+        fine = self.reach
+        if self.params.grid > search.SEARCH_GRID:
+            fine = self.explorer.sim(
+                keys.SIM_REACHABLE, ReachableRequest(grid=search.SEARCH_GRID), scene=self.request.scene
+            )
+        reachable = np.asarray(fine.positions, dtype=float).reshape(-1, 2)
+        wanted = search.candidates(missing, objects, reachable, standing, [p for _, p in self.poses], self.params, eye)
+        batch = max(1, self.explorer.config.frame_workers)
+        report.stopped = "no views left"
+        self.emit(Progress(stage="search", total=min(len(wanted), options.max_images),
+                           message=f"searching for {', '.join(report.searched)}",
+                           data={"searching": report.searched}))  # fmt: skip
+        while wanted:
+            if report.images >= options.max_images:
+                report.stopped = "max_images"
+                break
+            if time.perf_counter() > deadline:
+                report.stopped = "budget_s"
+                break
+            take, wanted = wanted[: min(batch, options.max_images - report.images)], wanted[batch:]
+            first = len(self.poses)
+            self.poses += [(self._point_index(point), pose) for point, pose in take]
+            self._view(range(first, len(self.poses)))
+            report.images += len(take)
+            objects, _ = self.fused()
+            names = [o.name for o in objects]
+            if all(n.met_by(names) for n in missing):
+                report.stopped = ""
+                break
+        report.found = [n.word for n in missing if n.met_by(names)]
+        report.missing = [n.word for n in missing if not n.met_by(names)]
+        return report
+
+    def _point_index(self, point: tuple[float, float]) -> int:
+        """Index of a standing point in ``extra_points`` after the strategy's own (added if new)."""
+        if point not in self.extra_points:
+            self.extra_points.append(point)
+        return len(self.selection.points) + self.extra_points.index(point)
+
+    def reply(self, report: SearchReport | None = None) -> ExploreReply:
         """Fuse the views into the object list and report how it went."""
         ordered = sorted(self.results.values(), key=lambda v: v.index)
-        fused = [fusion.View(v.index, v.point, v.detect.detections, v.locations) for v in ordered]
-        objects, union = fusion.fuse(fused, self.params)
+        objects, union = self.fused()
         finished = time.perf_counter()
         marks = self.marks
         return ExploreReply(
@@ -284,7 +364,7 @@ class Exploration:
             objects=objects,
             union=union,
             backend=",".join(sorted({v.detect.backend for v in ordered})),
-            points=[(float(x), float(z)) for x, z in self.selection.points],
+            points=[(float(x), float(z)) for x, z in self.selection.points] + self.extra_points,
             reachable=len(self.reach.positions),
             k=self.selection.k,
             wcss=self.selection.wcss,
@@ -298,4 +378,5 @@ class Exploration:
                 "fusion_s": finished - marks["viewed"],
                 "total_s": finished - marks["started"],
             },
+            search=report,
         )

@@ -20,7 +20,7 @@ from typing import Any
 
 import msgspec
 
-from tapa_shared import bus, keys
+from tapa_shared import bus, keys, needs
 from tapa_shared.client import Client
 from tapa_shared.endpoint import Endpoint
 from tapa_shared.errors import ErrorCode, TapaError
@@ -182,6 +182,8 @@ class PlanJob(Job):
         else:
             stored = None if req.refresh else jobs.store.latest_scene_objects(req.scene)
             ttl = jobs.config.objects_ttl_s
+            if stored is not None and req.search.enabled and needs.assess(req.instruction, stored.objects).missing:
+                stored = None  # the stored list lacks what this instruction needs: explore and look for it
             if stored is not None and (ttl <= 0 or time.time() - stored.created_at <= ttl):
                 objects = stored.objects
                 self.push(
@@ -193,8 +195,17 @@ class PlanJob(Job):
                 )
             else:
                 t0 = time.monotonic()
+                search_s = max(1.0, jobs.config.explore_timeout_s / 2)  # the rest of the exploration's time
                 explore = jobs.explore(
-                    ExploreRequest(scene=req.scene, strategy=req.strategy, params=req.params), self, deadline
+                    ExploreRequest(
+                        scene=req.scene,
+                        strategy=req.strategy,
+                        params=req.params,
+                        instruction=req.instruction,
+                        search=msgspec.structs.replace(req.search, budget_s=min(req.search.budget_s, search_s)),
+                    ),
+                    self,
+                    deadline,
                 )
                 timings["explore_s"] = time.monotonic() - t0
                 objects = [o.name for o in explore.objects]

@@ -360,7 +360,7 @@ def plan(
         return
     click.echo(f"Objects ({len(reply.objects)}): {', '.join(reply.objects)}")
     click.echo(f"Plan for: {instruction}")
-    click.echo(plans.format_plan(reply.plan.steps))
+    click.echo(plans.format_answer(reply.plan))
     click.echo(
         f"({reply.plan.model}, seed {reply.plan.seed}, grammar {'on' if reply.plan.grammar else 'off'}, "
         f"{reply.timings.get('total_s', 0.0):.1f} s)",

@@ -10,7 +10,7 @@ import msgspec
 from tapa_shared.bus import setup_logging
 from tapa_shared.cli import fail, load_config, run, service_options
 from tapa_shared.errors import TapaError
-from tapa_shared.plans import format_plan
+from tapa_shared.plans import format_answer
 from tapa_shared.schemas import PlanRequest
 
 from .config import PlannerConfig
@@ -102,7 +102,7 @@ def plan(
     if as_json:
         sys.stdout.write(msgspec.json.encode(reply).decode() + "\n")
     else:
-        click.echo(format_plan(reply.steps))
+        click.echo(format_answer(reply))
         if reply.unknown_targets:
             click.echo(f"unknown targets (not in the object list): {', '.join(reply.unknown_targets)}", err=True)
     t = reply.timings

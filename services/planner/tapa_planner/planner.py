@@ -16,11 +16,13 @@ from collections.abc import Callable, Generator, Iterator
 from dataclasses import dataclass
 
 import llama_cpp
+import msgspec
 
+from tapa_shared import needs
 from tapa_shared.errors import ErrorCode, TapaError
 from tapa_shared.plans import DONE, natural_name, parse_plan
 from tapa_shared.prompts import one_line
-from tapa_shared.schemas import PlanOptions, PlanReply, PlanRequest, PlanStep
+from tapa_shared.schemas import NeedInfo, PlanOptions, PlanReply, PlanRequest, PlanStep
 
 from .config import PlannerConfig
 from .grammar import compile_grammar, plan_grammar
@@ -187,10 +189,50 @@ class Planner:
     # --- planning ----------------------------------------------------------------------
 
     def plan(self, request: PlanRequest, on_step: OnStep | None = None) -> PlanReply:
-        """Plan ``request``; ``on_step`` sees every step as soon as its line is decoded."""
+        """Plan ``request``; ``on_step`` sees every step as soon as its line is decoded.
+
+        With ``options.needs`` (and a list), a task whose needed object is not in the list is
+        answered "cannot" without decoding; one done in part says what it does without.
+        """
         started = time.perf_counter()
         checked = self._check(request)
         options = request.options
+        tokens = self._prompt_tokens(checked, options)
+        assessment = needs.assess(checked.instruction, checked.objects) if options.needs and checked.objects else None
+        if assessment is not None and assessment.cannot:
+            return self._cannot(checked, options, assessment, time.perf_counter() - started)
+        reply = self._decode(checked, options, tokens, started, on_step)
+        if assessment is None:
+            return reply
+        return msgspec.structs.replace(
+            reply,
+            needs=_need_infos(assessment),
+            missing=[n.word for n in assessment.missing],
+            skipped=[n.word for n in assessment.skipped],
+        )
+
+    def _cannot(
+        self, checked: _Checked, options: PlanOptions, assessment: needs.Assessment, seconds: float
+    ) -> PlanReply:
+        log.info("planner: %s (%s)", assessment.cannot, checked.instruction)
+        return PlanReply(
+            instruction=checked.instruction,
+            objects=checked.objects,
+            steps=[],
+            raw=assessment.cannot,
+            model=self.model_id,
+            seed=options.seed,
+            grammar=options.grammar,
+            grounded=options.grammar,
+            timings={"total_s": seconds, "first_step_s": 0.0},
+            finish_reason="cannot",
+            needs=_need_infos(assessment),
+            missing=[n.word for n in assessment.missing],
+            cannot=assessment.cannot,
+        )
+
+    def _prompt_tokens(self, checked: _Checked, options: PlanOptions) -> list[int]:
+        """The whole prompt; ``invalid`` when it and ``max_tokens`` do not fit the context."""
         tokens = self.prefix_tokens + self._tokens(
             self.prompt.build(checked.instruction, checked.objects).request, first=not self.prefix_tokens
         )
@@ -202,6 +244,11 @@ class Planner:
                 f"context of {n_ctx} tokens; send fewer objects or a shorter instruction, or lower max_tokens",
                 {"prompt_tokens": len(tokens), "max_tokens": options.max_tokens, "n_ctx": n_ctx},
             )
+        return tokens
+
+    def _decode(
+        self, checked: _Checked, options: PlanOptions, tokens: list[int], started: float, on_step: OnStep | None
+    ) -> PlanReply:
         grammar_started = time.perf_counter()
         grammar = self._grammar(checked.names, options.max_steps) if options.grammar else None
         grammar_s = time.perf_counter() - grammar_started
@@ -261,6 +308,10 @@ class Planner:
             repeat_penalty=cfg.repeat_penalty,
             grammar=grammar,
         )
+
+
+def _need_infos(assessment: needs.Assessment) -> list[NeedInfo]:
+    return [NeedInfo(word=n.word, types=list(n.types), implied=n.implied) for n in assessment.needs]
 
 
 class _Decoding:

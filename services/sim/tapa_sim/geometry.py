@@ -8,7 +8,10 @@ Rules (also in the README):
   fill the room. Wall-mounted types (windows, paintings, mirrors, ...) whose box is not thin
   (corner windows: the box spans the room) get no shape. A CounterTop whose box is mostly
   empty (L- and U-shaped counters) becomes the slabs over what stands under it and what
-  lies on it (cabinets, drawers, appliances, its contents), merged into rectangles.
+  lies on it (cabinets, drawers, appliances, its contents), merged into rectangles. An open
+  receptacle (not openable, or open) whose box encloses what rests in it (a pillow on a sofa,
+  books on a shelving unit) ends where the lowest of those begins, so they are seen as they
+  would be in AI2-THOR; what a closed receptacle holds stays hidden.
 * An object blocks the floor when it is not pickupable, not wall-mounted, not structural (the
   Floor), and one of its shapes reaches below ``block_height`` (1.5 m) above the floor: wall
   cabinets and shelves mounted higher do not block; anything standing on the floor does.
@@ -45,6 +48,7 @@ MAX_LATTICES = 8  # reachable lattices cached per scene (one per grid size)
 WALL_TYPES = frozenset({"Window", "Painting", "Mirror", "Poster", "LightSwitch", "Blinds", "Curtains"})
 WALL_THICKNESS_MAX = 0.3
 SURFACE_TYPES = frozenset({"CounterTop"})
+MIN_RECEPTACLE_BASE = 0.05  # metres: what rests lower than this above a receptacle's bottom is not cut out
 MIN_SURFACE_COVER = 0.6  # below this share of its box covered by supports, a surface is split into slabs
 
 Vec3 = tuple[float, float, float]
@@ -139,8 +143,25 @@ def object_shapes(scene: SceneData) -> list[tuple[Box, ...]]:
         elif o.object_type in SURFACE_TYPES:
             shapes.append(_surface_slabs(o, scene))
         else:
-            shapes.append(((o.box_min, o.box_max),))
+            shapes.append((_open_receptacle_box(o, scene),))
     return shapes
+
+
+def _open_receptacle_box(o: SceneObject, scene: SceneData) -> Box:
+    """``o``'s box, cut down to where the lowest thing resting inside it begins if it is an open receptacle."""
+    if not o.receptacle or (o.openable and not o.is_open):
+        return o.box_min, o.box_max
+    bottoms = [
+        c.box_min[1]
+        for c in scene.objects
+        if (o.object_id in c.parents or c.object_id in o.contents)
+        and c.pickupable
+        and o.box_min[1] + MIN_RECEPTACLE_BASE < c.box_min[1] < o.box_max[1]
+    ]
+    if not bottoms:
+        return o.box_min, o.box_max
+    (x0, y0, z0), (x1, _, z1) = o.box_min, o.box_max
+    return (x0, y0, z0), (x1, min(bottoms), z1)
 
 
 def blocks_floor(obj: SceneObject, shape: tuple[Box, ...], room: Room, block_height: float) -> bool:

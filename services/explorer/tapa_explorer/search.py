@@ -7,9 +7,10 @@ statistics, ``receptacles.json`` of the procthor package: counts over its genera
 these scenes), from the reachable point about ``STAND_OFF`` away, turned to face it, pitched
 down at it. A fixture or appliance (a TV, a light switch) is large and stands in the room: the
 exploration missed it for its angle, so the views are the in-between headings at the points
-already used, level and pitched down. Each target is seen from two sides, at two pitches each,
-because evidence fusion keeps a place seen in at least two views. Candidates come best first and
-never repeat a pose already taken.
+already used, level and pitched down. Each target is seen from two sides: evidence fusion keeps a
+place seen in at least two views, and what hides a small thing from one side rarely hides it from
+the other. Candidates come best first and never repeat a pose already taken. The constants were
+chosen on the validation scenes (needed-object recall, benchmarks/perception_bench.py).
 """
 
 from __future__ import annotations
@@ -37,11 +38,10 @@ SURFACES = frozenset(
      "HandTowelHolder", "ToiletPaperHanger", "Footstool"}
 )  # fmt: skip
 SEARCH_GRID = 0.25  # metres: the reachable grid a search stands on
-STAND_OFF = 1.0  # metres from a surface: near enough for small objects, far enough to see the top
+STAND_OFF = 0.75  # metres from a surface: near enough for small objects, far enough to see the top
 MIN_GAP = 0.4  # metres: closer than this the surface fills the view
-SIDES = 2
-OTHER_SIDE = 75.0  # degrees around the target between the two standing points
-PITCHES = (6.0,)  # degrees added to the pitch that centres the target: two looks at it
+OTHER_SIDE = 75.0  # degrees around the target, at least, between its two standing points
+PITCH = 10.0  # degrees below the line to the target's centre: its top, where small things lie
 
 
 @functools.cache
@@ -75,7 +75,7 @@ def aimed(
     target: tuple[float, float, float], points: np.ndarray, eye_height: float
 ) -> list[tuple[tuple[float, float], Pose]]:
     """Views of ``target`` from the reachable point nearest ``STAND_OFF`` from it, then from the best
-    point on another side (what hides a small thing from one side rarely hides it from the other)."""
+    point on another side."""
     dx, dz = points[:, 0] - target[0], points[:, 1] - target[2]
     gaps = np.hypot(dx, dz)
     usable = np.flatnonzero(gaps >= MIN_GAP)
@@ -86,16 +86,12 @@ def aimed(
     apart = np.abs((bearing - bearing[first] + math.pi) % (2 * math.pi) - math.pi)
     other = usable[apart[usable] >= math.radians(OTHER_SIDE)]
     stands = [first] + ([int(other[np.argmin(np.abs(gaps[other] - STAND_OFF))])] if other.size else [])
-    stands = stands[:SIDES]
     views = []
     for i in stands:
         x, z = (float(c) for c in points[i])
-        yaw = _heading(target[0] - x, target[2] - z)
-        centred = math.degrees(math.atan2(eye_height - target[1], float(gaps[i])))
-        views += [
-            ((x, z), Pose(x=x, z=z, rotation=yaw, horizon=round(float(np.clip(centred + extra, -30.0, 75.0)), 1)))
-            for extra in PITCHES
-        ]
+        pitch = math.degrees(math.atan2(eye_height - target[1], float(gaps[i]))) + PITCH
+        pose = Pose(x=x, z=z, rotation=_heading(target[0] - x, target[2] - z), horizon=round(min(pitch, 75.0), 1))
+        views.append(((x, z), pose))
     return views
 
 

@@ -54,11 +54,17 @@ def test_web_page_plans_in_a_real_browser(stack, tmp_path):
         expect(page.locator("#map")).to_be_visible(timeout=30_000)
         page.wait_for_function(
             "document.querySelectorAll('#views img').length > 0 && "
-            "[...document.querySelectorAll('#views img')].every(i => i.complete)",
+            "[...document.querySelectorAll('#views img')].every(i => i.complete && i.naturalWidth > 0)",
             timeout=60_000,
         )
         assert page.locator("#error").is_hidden()
         page.screenshot(path=str(ARTIFACTS / "web_page.png"), full_page=True)
+        # A living room has no apple and no fridge: the page says "cannot", with no steps.
+        page.fill("#instruction", "Put the apple in the fridge.")
+        page.click("#submit")
+        expect(page.locator("#cannot")).to_have_text("cannot: no apple and no fridge were found", timeout=600_000)
+        expect(page.locator("#needs")).to_contain_text("not found: apple, fridge")
+        assert page.locator("#plan li").count() == 0 and page.locator("#error").is_hidden()
         browser.close()
     assert (ARTIFACTS / "web_page.png").stat().st_size > 10_000
 

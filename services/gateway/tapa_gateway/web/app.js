@@ -101,6 +101,21 @@ function renderPlan(reply) {
     li.append(action, text, targets);
     list.appendChild(li);
   }
+  // A "cannot" answer has no steps: say it plainly, and what was looked for and not found.
+  const cannot = $("cannot");
+  cannot.textContent = reply.plan.cannot || "";
+  cannot.hidden = !reply.plan.cannot;
+  const needs = $("needs");
+  const search = reply.explore && reply.explore.search;
+  const notes = [];
+  if (search && search.searched.length) {
+    notes.push(`searched for ${search.searched.join(", ")} (${search.images} more images): `
+      + (search.found.length ? `found ${search.found.join(", ")}` : "nothing found"));
+  }
+  if (reply.plan.missing.length) notes.push(`not found: ${reply.plan.missing.join(", ")}`);
+  if (reply.plan.skipped.length) notes.push(`done without: ${reply.plan.skipped.join(", ")}`);
+  needs.textContent = notes.join(" · ");
+  needs.hidden = !notes.length;
   $("plan-meta").textContent = `${reply.plan.model} · seed ${reply.plan.seed} · grammar ${reply.plan.grammar ? "on" : "off"}`
     + ` · ${(reply.timings.total_s || 0).toFixed(1)} s · request ${reply.request_id}`;
 }
@@ -159,6 +174,8 @@ async function submit(event) {
   $("submit").disabled = true;
   $("plan").replaceChildren();
   $("plan-meta").textContent = "";
+  $("cannot").hidden = true;
+  $("needs").hidden = true;
   const scene = $("scene").value;
   const body = {
     instruction: $("instruction").value, scene, strategy: $("strategy").value,

@@ -46,7 +46,7 @@ def report() -> Iterator[dict[str, Any]]:
         bus = found["bus"]
         found["totals"] = {
             "queryables": len(bus),
-            "messages": sum(sum(c.values()) for c in bus.values()),
+            "messages": sum(n for c in bus.values() for k, n in c.items() if k != "crashed"),
             "internal": sum(c.get("internal", 0) for c in bus.values()),
             "no_reply": sum(c.get(NO_REPLY, 0) for c in bus.values()),
             "crashes": sum(c.get("crashed", 0) for c in bus.values()),

@@ -159,6 +159,7 @@ class Exploration:
     marks: dict[str, float]  # perf_counter() as each phase ended, for the reply's timings
     results: dict[str, ViewResult] = field(default_factory=dict)  # by frame id: a frame counts once
     extra_points: list[tuple[float, float]] = field(default_factory=list)  # standing points of the search
+    looked_for: frozenset[str] = frozenset()  # types a search aimed views at (fusion keeps them from one view)
 
     @classmethod
     def plan(cls, explorer: Explorer, request: ExploreRequest, emit: Emit, on_view: OnView | None) -> Exploration:
@@ -280,7 +281,7 @@ class Exploration:
     def fused(self) -> tuple[list[ObjectEvidence], list[str]]:
         ordered = sorted(self.results.values(), key=lambda v: v.index)
         views = [fusion.View(v.index, v.point, v.detect.detections, v.locations) for v in ordered]
-        return fusion.fuse(views, self.params)
+        return fusion.fuse(views, self.params, self.looked_for)
 
     def look_for_needs(self) -> SearchReport:
         """Look for what the instruction needs and the views so far missed, within the request's bounds.
@@ -306,6 +307,7 @@ class Exploration:
         if not missing:
             return report
         deadline = time.perf_counter() + options.budget_s
+        self.looked_for = frozenset(t for n in missing for t in n.types)
         eye = next(iter(self.results.values())).frame.camera.height
         standing = [(float(x), float(z)) for x, z in self.selection.points]
         # Stand where the target is best seen from: on a finer grid than the exploration's, if that is coarse.

@@ -134,8 +134,14 @@ def rank(objects: list[ObjectEvidence]) -> list[ObjectEvidence]:
     return sorted(objects, key=lambda o: (-o.views, -o.best_score, o.name))
 
 
-def fuse(views: list[View], params: ExploreParams) -> tuple[list[ObjectEvidence], list[str]]:
-    """(kept objects ranked by evidence, naive union of labels sorted by name)."""
+def fuse(
+    views: list[View], params: ExploreParams, looked_for: frozenset[str] = frozenset()
+) -> tuple[list[ObjectEvidence], list[str]]:
+    """(kept objects ranked by evidence, naive union of labels sorted by name).
+
+    A label in ``looked_for`` (what a search was for, with views aimed at where it would be)
+    is kept from one view: the search's views are few and each looks straight at its target.
+    """
     found = places(views, params.min_score)
     union = sorted(found)
     if params.fusion == "union":
@@ -143,7 +149,8 @@ def fuse(views: list[View], params: ExploreParams) -> tuple[list[ObjectEvidence]
     need = required_views(params, len(views))
     kept = []
     for label, ps in undo_flicker(found).items():
-        strong = [p for p in ps if len(p.views) >= need or max(p.scores.values()) >= params.confident_score]
+        enough = 1 if label in looked_for else need
+        strong = [p for p in ps if len(p.views) >= enough or max(p.scores.values()) >= params.confident_score]
         if strong:
             kept.append(_evidence(label, strong))
     return rank(kept), union

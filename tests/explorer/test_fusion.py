@@ -84,3 +84,11 @@ def test_scattered_sightings_of_a_label_do_not_add_up():
     assert fuse(views, ExploreParams(min_support=0.0))[0] == []
     no_depth = [View(v.index, v.point, v.detections) for v in views]
     assert [o.name for o in fuse(no_depth, ExploreParams(min_support=0.0))[0]] == ["Vase"]  # without depth it would
+
+
+def test_what_a_search_looked_for_is_kept_from_one_view():
+    views = [View(0, 0, [_det("Sofa"), _det("KeyChain", 0.5)]), View(1, 0, [_det("Sofa")])]
+    assert [o.name for o in fuse(views, ExploreParams())[0]] == ["Sofa"]
+    kept = fuse(views, ExploreParams(), looked_for=frozenset({"KeyChain"}))[0]
+    assert [o.name for o in kept] == ["Sofa", "KeyChain"]
+    assert fuse(views, ExploreParams(min_score=0.6), looked_for=frozenset({"KeyChain"}))[0][-1].name == "Sofa"

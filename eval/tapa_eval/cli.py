@@ -275,7 +275,10 @@ def run_cmd(
     bus_cfg, cfg = _eval_config(config_path, openai_url, openai_model, openai_api, jobs)
     source = _source(objects, seed, search)
     tasks, problems = _load(tasks_path, strict, limit)
-    label = label or f"{planner_kind}{'' if grammar or planner_kind != 'bus' else ' no-grammar'} / {objects}"
+    if not label:
+        off = [name for name, on in (("grammar", grammar), ("needs", needs)) if not on and planner_kind == "bus"]
+        off += ["search"] if source.kind == "explore" and not search else []
+        label = f"{planner_kind}{''.join(f' no-{name}' for name in off)} / {objects}"
     try:
         with Remote(bus_cfg, cfg.explore_timeout_s, cfg.plan_timeout_s) as remote:
             planner = _planner(planner_kind, remote, cfg, grammar, seed, tasks_path, needs)

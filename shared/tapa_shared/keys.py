@@ -47,8 +47,10 @@ _QUICK_RETRY = Retry(attempts=3)
 _REPLICA_RETRY = Retry(attempts=6, backoff_s=0.05, max_backoff_s=0.5)
 # Long work: another try only when nobody took it or the service was full; a timeout used the budget.
 _LONG_RETRY = Retry(attempts=2, on=frozenset({ErrorCode.UNAVAILABLE, ErrorCode.BUSY}))
-# A planner replica that died mid-plan or is full: the plan is asked of another one.
-_PLANNER_RETRY = Retry(attempts=4, on=frozenset({ErrorCode.UNAVAILABLE, ErrorCode.BUSY}))
+# A planner replica that died mid-plan or is full: the plan is asked of another one. A query lost
+# with its router (SIGKILLed, restarted) ends in Zenoh's own Timeout: asked again too (plans are
+# deterministic, so a slow replica that still answers the first time changes nothing).
+_PLANNER_RETRY = Retry(attempts=4)
 
 SIM_SCENES = Endpoint(
     "sim.scenes", "tapa/sim/scenes", ScenesRequest, ScenesReply, "sim", "scene ids with room types",

@@ -212,3 +212,16 @@ def test_planner_down_is_a_clear_503_not_a_hang(stack, http, client):
     finally:
         stack.start("planner")
         wait_alive(client, "planner", 1, timeout=120)
+
+
+def test_a_plan_request_searches_for_what_it_needs_and_reuses_a_list_that_has_it(client):
+    def ask(instruction: str) -> GatewayPlanReply:
+        request = GatewayPlanRequest(instruction=instruction, scene="FloorPlan423", options=PlanOptions(**FAST))
+        return bus.request(client, PLAN_KEY, request, GatewayPlanReply, timeout=300)
+
+    first = ask("Light a candle and turn off the light.")
+    assert first.explore is not None and first.explore.search is not None
+    assert (first.explore.search.searched, first.explore.search.found) == (["candle"], ["candle"])
+    assert "Candle" in first.objects and first.plan.cannot == "" and first.plan.missing == []
+    again = ask("Turn off the light.")  # the stored list has what this one needs: no new exploration
+    assert again.explore is None and again.objects == first.objects

@@ -277,6 +277,7 @@ class SearchReport(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
 
     needed: list[NeedInfo]  # what the instruction needs that this room's vocabulary has
     searched: list[str]  # needs the exploration had missed
+    not_in_room: list[str] = []  # needs this room type never has (no search can find them)
     images: int = 0
     found: list[str] = []
     missing: list[str] = []  # searched for and still not seen

@@ -225,3 +225,8 @@ def test_a_plan_request_searches_for_what_it_needs_and_reuses_a_list_that_has_it
     assert "Candle" in first.objects and first.plan.cannot == "" and first.plan.missing == []
     again = ask("Turn off the light.")  # the stored list has what this one needs: no new exploration
     assert again.explore is None and again.objects == first.objects
+    tv = ask("Turn on the TV.")  # the stored list lacks it: explored again, and a bathroom has none
+    assert tv.explore is not None and tv.explore.search.not_in_room == ["tv"]
+    assert tv.plan.cannot == "cannot: no tv was found" and tv.plan.steps == []
+    tv_again = ask("Turn on the TV.")  # that exploration settled it: the same answer, no new exploration
+    assert tv_again.explore is None and tv_again.plan.cannot == tv.plan.cannot

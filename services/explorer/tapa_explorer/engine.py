@@ -292,17 +292,20 @@ class Exploration:
         """
         options = self.request.search
         words = set(self.vocabulary)
-        needed = []
+        needed, elsewhere = [], []
         for need in needs.needs_of(self.request.instruction):
             here = tuple(t for t in need.types if t in words)
             if here:
                 needed.append(needs.Need(need.word, here, need.implied, need.place))
+            else:
+                elsewhere.append(need.word)
         objects, _ = self.fused()
         names = [o.name for o in objects]
         missing = [n for n in needed if not n.met_by(names)]
         report = SearchReport(
             needed=[NeedInfo(word=n.word, types=list(n.types), implied=n.implied) for n in needed],
             searched=[n.word for n in missing],
+            not_in_room=elsewhere,
         )
         if not missing:
             return report

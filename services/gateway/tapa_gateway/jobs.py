@@ -182,7 +182,7 @@ class PlanJob(Job):
         else:
             stored = None if req.refresh else jobs.store.latest_scene_objects(req.scene)
             ttl = jobs.config.objects_ttl_s
-            if stored is not None and req.search.enabled and needs.assess(req.instruction, stored.objects).missing:
+            if stored is not None and req.search.enabled and not _settles(stored, req.instruction):
                 stored = None  # the stored list lacks what this instruction needs: explore and look for it
             if stored is not None and (ttl <= 0 or time.time() - stored.created_at <= ttl):
                 objects = stored.objects
@@ -230,6 +230,14 @@ class PlanJob(Job):
             self.id, status="done", plan=msgspec.to_builtins(reply), model=plan.model, seed=plan.seed, timings=timings
         )
         return reply
+
+
+def _settles(stored: SceneObjects, instruction: str) -> bool:
+    """The stored list answers ``instruction``: it has every need, or its exploration already searched
+    for the missing ones or found them foreign to the room (exploring again would find the same)."""
+    search = stored.explore.get("search") or {}
+    settled = set(search.get("searched", [])) | set(search.get("not_in_room", []))
+    return all(n.word in settled for n in needs.assess(instruction, stored.objects).missing)
 
 
 JOB_OF_REQUEST: dict[type, type[Job]] = {GatewayPlanRequest: PlanJob, ExploreRequest: ExploreJob}

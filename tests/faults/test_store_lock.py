@@ -35,7 +35,9 @@ def jobs(session, tmp_path):
 
 
 def test_a_locked_database_fails_the_job_and_the_worker_goes_on(jobs, tmp_path):
-    other = sqlite3.connect(tmp_path / "gw.sqlite3", timeout=0, isolation_level=None)  # another process's writer
+    # Another process's writer. It waits for the worker's own short writes (a timeout of 0 made taking the
+    # lock fail when the job's "running" update was in progress: seen in a clean-clone make test).
+    other = sqlite3.connect(tmp_path / "gw.sqlite3", timeout=10, isolation_level=None)
     job = jobs.submit(REQUEST)  # recorded as accepted before the lock is taken
     other.execute("BEGIN IMMEDIATE")  # held past the store's busy timeout
     with pytest.raises(TapaError) as info:

@@ -10,6 +10,9 @@ import sys
 import time
 from pathlib import Path
 
+import httpx
+
+from tapa_gateway.stack import SERVICES as SERVICE_COMMANDS  # the launcher's own table: one place
 from tapa_shared import bus
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -84,16 +87,6 @@ def wait_until(predicate, timeout: float = 10.0, step: float = 0.05) -> bool:
     return False
 
 
-SERVICE_COMMANDS: dict[str, list[str]] = {
-    "router": ["tapa-router"],
-    "sim": ["tapa-sim", "serve"],
-    "detector": ["tapa-detector", "serve"],
-    "explorer": ["tapa-explorer", "serve"],
-    "planner": ["tapa-planner", "serve"],
-    "gateway": ["tapa-gateway", "serve"],
-}
-
-
 class Stack:
     """A whole TaPA stack as real processes on loopback: its own router, services, gateway HTTP port."""
 
@@ -149,3 +142,11 @@ class Stack:
 
     def stop(self) -> None:
         self.procs.stop_all()
+
+
+def http_healthy(url: str) -> bool:
+    """The gateway at ``url`` answers ``/healthz`` with 200."""
+    try:
+        return httpx.get(f"{url}/healthz", timeout=2).status_code == 200
+    except httpx.TransportError:
+        return False

@@ -19,7 +19,7 @@ from tapa_gateway.http_api import create_app
 from tapa_gateway.jobs import JobManager
 from tapa_gateway.store import Store
 from tapa_shared.client import Client
-from tapatest import VENV_BIN, Stack, free_port, wait_until
+from tapatest import VENV_BIN, Stack, free_port, http_healthy, wait_until
 
 TOKEN = "s3cret-token"
 LIVING = ["Television", "RemoteControl", "Sofa", "FloorLamp", "CoffeeTable"]
@@ -57,17 +57,10 @@ def guarded(fault_stack: Stack, tmp_path_factory) -> Iterator[str]:
     fault_stack.procs.start("guarded", [str(VENV_BIN / "tapa-gateway"), "serve", "--id", "guarded"], env)
     url = f"http://127.0.0.1:{port}"
     try:
-        assert wait_until(lambda: _up(url), 60), fault_stack.procs.log("guarded")[-2000:]
+        assert wait_until(lambda: http_healthy(url), 60), fault_stack.procs.log("guarded")[-2000:]
         yield url
     finally:
         fault_stack.procs.stop("guarded")
-
-
-def _up(url: str) -> bool:
-    try:
-        return httpx.get(f"{url}/healthz", timeout=2).status_code == 200
-    except httpx.TransportError:
-        return False
 
 
 WRONG = {

@@ -74,7 +74,7 @@ def test_web_page_asks_for_the_api_token_and_sends_it(stack, tmp_path):
     """A gateway that requires a token: the page asks for it, then plans with it (fetch, images, events)."""
     from playwright.sync_api import expect, sync_playwright
 
-    from tapatest import free_port, wait_until
+    from tapatest import free_port, http_healthy, wait_until
 
     port = free_port()
     env = {
@@ -86,7 +86,7 @@ def test_web_page_asks_for_the_api_token_and_sends_it(stack, tmp_path):
     stack.procs.start("guarded-web", [str(VENV_BIN / "tapa-gateway"), "serve", "--id", "guarded-web"], env)
     url = f"http://127.0.0.1:{port}"
     try:
-        assert wait_until(lambda: _healthy(url), 60)
+        assert wait_until(lambda: http_healthy(url), 60)
         with sync_playwright() as p:
             browser = p.chromium.launch(executable_path=CHROMIUM, args=BROWSER_ARGS)
             page = browser.new_page()
@@ -104,10 +104,3 @@ def test_web_page_asks_for_the_api_token_and_sends_it(stack, tmp_path):
             browser.close()
     finally:
         stack.procs.stop("guarded-web")
-
-
-def _healthy(url: str) -> bool:
-    try:
-        return httpx.get(f"{url}/healthz", timeout=2).status_code == 200
-    except httpx.TransportError:
-        return False

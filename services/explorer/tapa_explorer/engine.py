@@ -10,6 +10,7 @@ with a clear error.
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import threading
 import time
@@ -296,7 +297,7 @@ class Exploration:
         for need in needs.needs_of(self.request.instruction):
             here = tuple(t for t in need.types if t in words)
             if here:
-                needed.append(needs.Need(need.word, here, need.implied, need.place))
+                needed.append(dataclasses.replace(need, types=here))
             else:
                 elsewhere.append(need.word)
         objects, _ = self.fused()

@@ -32,8 +32,12 @@ def _plan_reply(req: schemas.PlanRequest) -> schemas.PlanReply:
 
 
 @pytest.fixture
-def echo_service(bus_config):
-    """A real Service with a streaming plan queryable that echoes, fails on demand, or blocks."""
+def echo_service(bus_config, session):
+    """A real Service with a streaming plan queryable that echoes, fails on demand, or blocks.
+
+    Ready only once a query through the router reaches it: a raw ``get`` sent before the router
+    has the queryable's declaration gets no reply at all (a flake seen in CI).
+    """
     release = threading.Event()
 
     def handler(req: schemas.PlanRequest, emit):
@@ -49,6 +53,8 @@ def echo_service(bus_config):
     service.serve(ECHO, handler, workers=1, queue_size=1)
     service.announce()
     service.release = release
+    probe = codec.encode(schemas.PlanRequest(instruction="ready?", objects=[]))
+    assert wait_until(lambda: any(r.ok for r in session.get("test/echo", payload=probe, timeout=2)), 10)
     yield service
     release.set()
     service.close()

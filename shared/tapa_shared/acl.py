@@ -5,7 +5,8 @@ Default deny. Each component authenticates with its own name as user and may:
 - serve only its own endpoints (``COMPONENTS[name].serves``) and hold only its own liveliness
   token ``tapa/alive/<name>/*``;
 - query only the endpoints it declares it calls (``COMPONENTS[name].calls``);
-- watch every liveliness token, and receive the replies to its own queries.
+- watch every liveliness token, and receive the replies to its own queries;
+- put ``tapa/cancel/*`` if it calls a streaming endpoint, and hear it if it serves one (``cancel.py``).
 
 So a detector cannot answer ``tapa/plan``, a planner cannot pose as the gateway, and the ``tapa``
 CLI can ask the gateway but not the planner directly.
@@ -28,7 +29,7 @@ from pathlib import Path
 
 from .config import BusConfig
 from .endpoint import Component
-from .keys import COMPONENTS, alive_prefix
+from .keys import CANCEL_ANY, COMPONENTS, alive_prefix
 
 _BOTH = ["ingress", "egress"]
 
@@ -62,6 +63,17 @@ def access_control(components: dict[str, Component] = COMPONENTS, upstream: str 
             rules.append({"id": f"call-{c.name}", "permission": "allow", "flows": ["ingress"], "messages": ["query"],
                           "key_exprs": sorted({e.expr() for e in c.calls})})  # fmt: skip
             own.append(f"call-{c.name}")
+        # Cancellation (cancel.py): a caller of long work may call it off, whoever serves long work hears it.
+        if any(e.streaming for e in c.calls):
+            rules.append({"id": f"cancel-{c.name}", "permission": "allow", "flows": ["ingress"], "messages": ["put"],
+                          "key_exprs": [CANCEL_ANY]})  # fmt: skip
+            own.append(f"cancel-{c.name}")
+        if any(e.streaming for e in c.serves):
+            rules.append({"id": f"hear-{c.name}", "permission": "allow", "flows": ["ingress"],
+                          "messages": ["declare_subscriber"], "key_exprs": [CANCEL_ANY]})  # fmt: skip
+            rules.append({"id": f"told-{c.name}", "permission": "allow", "flows": ["egress"], "messages": ["put"],
+                          "key_exprs": [CANCEL_ANY]})  # fmt: skip
+            own += [f"hear-{c.name}", f"told-{c.name}"]
         subjects.append({"id": c.name, "usernames": [c.name]})
         policies.append({"rules": ["watch", "receive", *own], "subjects": [c.name]})
     # A peer router carries whatever its own processes may do, so it gets every kind of message used above.

@@ -25,7 +25,7 @@ from typing import Any, TypeVar
 
 import zenoh
 
-from . import codec, keys
+from . import cancel, codec, keys
 from .config import BusConfig, RouterConfig
 from .endpoint import Endpoint
 from .errors import ErrorCode, TapaError
@@ -112,17 +112,24 @@ def request_stream(
     reply_type: Any,
     timeout: float = 30.0,
     max_bytes: int = 1 << 28,
+    request_id: str | None = None,
+    cancellation: zenoh.CancellationToken | None = None,
 ) -> Iterator[Any]:
     """Send ``message`` to ``key`` and yield every decoded reply (partials, then the final).
 
+    ``request_id`` goes in the query's attachment (``cancel.py``); ``cancellation`` ends the wait early.
     Raises ``TapaError`` for an error reply, and ``unavailable`` when nobody answered.
     """
+    extra: dict[str, Any] = {} if request_id is None else {"attachment": request_id.encode("ascii")}
+    if cancellation is not None:
+        extra["cancellation_token"] = cancellation
     replies = session.get(
         key,
         payload=codec.encode(message),
         encoding=zenoh.Encoding(codec.MSGPACK_ENCODING),
         timeout=timeout,
         consolidation=zenoh.ConsolidationMode.NONE,
+        **extra,
     )
     answered = False
     started = time.monotonic()
@@ -146,11 +153,13 @@ def request(
     timeout: float = 30.0,
     on_progress: Emit | None = None,
     max_bytes: int = 1 << 28,
+    request_id: str | None = None,
+    cancellation: zenoh.CancellationToken | None = None,
 ) -> T:
     """Request/reply: returns the final reply of type ``reply_type``; Progress goes to ``on_progress``."""
     final = None
     stream_type = Progress | reply_type if reply_type is not Progress else Progress
-    for item in request_stream(session, key, message, stream_type, timeout, max_bytes):
+    for item in request_stream(session, key, message, stream_type, timeout, max_bytes, request_id, cancellation):
         if isinstance(item, Progress) and reply_type is not Progress:
             if on_progress:
                 on_progress(item)
@@ -162,6 +171,20 @@ def request(
     if final is None:  # the service answered, then went away (killed mid-request)
         raise TapaError(ErrorCode.UNAVAILABLE, f"{key} sent progress but no final reply: the service went away")
     return final
+
+
+def _request_id_of(query: zenoh.Query) -> str | None:
+    """The request id a query carries in its attachment (``cancel.py``); ``invalid`` when it is not one."""
+    if query.attachment is None:
+        return None
+    raw = query.attachment.to_bytes()
+    if len(raw) > cancel.MAX_ID_CHARS:
+        raise TapaError(ErrorCode.INVALID, f"the query's attachment (a request id) is over {cancel.MAX_ID_CHARS} bytes")
+    try:
+        text = raw.decode("ascii")
+    except UnicodeDecodeError:
+        raise TapaError(ErrorCode.INVALID, "the query's attachment (a request id) is not ASCII") from None
+    return cancel.check_request_id(text)
 
 
 def instances_of(alive: set[str], service: str) -> list[str]:
@@ -259,6 +282,9 @@ class Service:
         self._queryables: list[Any] = []
         self._threads: list[threading.Thread] = []
         self._token = None
+        # Requests in progress by id, for ``tapa/cancel/<id>`` (subscribed once a streaming endpoint is served).
+        self.cancels = cancel.Registry()
+        self._cancel_sub: Any = None
 
     def expr(self, endpoint: Endpoint) -> str:
         """The key expression this instance serves ``endpoint`` on (its own id as the ``replica``)."""
@@ -280,10 +306,19 @@ class Service:
         self._queryables.append(
             self.session.declare_queryable(self.expr(endpoint), lambda q, r=route: self._accept(r, q), complete=True)
         )
+        if endpoint.streaming and self._cancel_sub is None:  # long work: a caller may call it off
+            self._cancel_sub = self.session.declare_subscriber(keys.CANCEL_ANY, self._on_cancel)
         for n in range(workers):
             t = threading.Thread(target=self._work, args=(route,), name=f"{self.name}:{endpoint.name}:{n}", daemon=True)
             t.start()
             self._threads.append(t)
+
+    def _on_cancel(self, sample: zenoh.Sample) -> None:
+        request_id = keys.cancel_part(str(sample.key_expr))
+        if request_id is None:  # not a key of ours: nothing to stop
+            return
+        if self.cancels.cancel(request_id, "its caller cancelled it"):
+            log.info("%s: request %s cancelled by its caller", self.name, request_id)
 
     def _accept(self, route: _Route, query: zenoh.Query) -> None:
         try:
@@ -317,15 +352,22 @@ class Service:
             parts = {k: v for k, v in endpoint.parse(key).items() if k != "replica"}
             if not data:
                 raise TapaError(ErrorCode.MALFORMED, f"empty payload: {key} needs a request message")
+            request_id = _request_id_of(query)
             request_msg = codec.decode(data, endpoint.request, fmt, self.max_request_bytes)
-            if endpoint.streaming:
+            scope = self.cancels.open(request_id)
+            try:
+                with cancel.entered(scope):
+                    scope.check()  # cancelled while it waited in the queue
+                    if endpoint.streaming:
 
-                def emit(progress: Progress) -> None:
-                    query.reply(key, codec.encode(progress, fmt), encoding=zenoh.Encoding(codec.mime_of(fmt)))
+                        def emit(progress: Progress) -> None:
+                            query.reply(key, codec.encode(progress, fmt), encoding=zenoh.Encoding(codec.mime_of(fmt)))
 
-                result = route.handler(request_msg, emit, **parts)
-            else:
-                result = route.handler(request_msg, **parts)
+                        result = route.handler(request_msg, emit, **parts)
+                    else:
+                        result = route.handler(request_msg, **parts)
+            finally:
+                self.cancels.close(scope)
             query.reply(key, codec.encode(result, fmt), encoding=zenoh.Encoding(codec.mime_of(fmt)))
         except TapaError as exc:
             log.info("%s: %s -> %s", self.name, key, exc)
@@ -372,6 +414,9 @@ class Service:
         for q in self._queryables:
             q.undeclare()
         self._queryables.clear()
+        if self._cancel_sub is not None:
+            self._cancel_sub.undeclare()
+            self._cancel_sub = None
         for t in self._threads:
             t.join(timeout=2.0)
         self.session.close()

@@ -6,6 +6,10 @@ every instance holds a liveliness token ``tapa/alive/<service>/<id>``, and ``Cli
 request to the live replica with the fewest requests in flight (ties: fewest sent so far, then
 id). A try that fails with a code the endpoint's ``Retry`` names (the replica died, hung or is
 full) goes to another replica; when every live one has failed it waits, bounded, for one.
+
+A call made for a request (code running in a ``cancel.Scope``: a service's handler, a gateway job)
+carries the request's id to the service it asks, is refused ``cancelled`` once the request is, and
+a try in flight then ends at once (``cancel.py``).
 """
 
 from __future__ import annotations
@@ -19,7 +23,7 @@ from typing import Any
 
 import zenoh
 
-from . import keys
+from . import cancel, keys
 from .bus import LiveSet, instances_of, request
 from .endpoint import Component, Endpoint, Retry
 from .errors import ErrorCode, TapaError
@@ -117,18 +121,27 @@ class Client:
             raise ValueError(f"{self.component.name} does not declare a call to {endpoint.name} (tapa_shared.keys)")
         policy = endpoint.retry
         per_try = endpoint.timeout_s if timeout is None else timeout
+        scope = cancel.current()
+        request_id = scope.request_id if scope is not None else None
         avoid: set[str] = set()
         backoff = policy.backoff_s
         attempt = 0
         while True:
             attempt += 1
+            if scope is not None:
+                scope.check()
             replica = self._choose(endpoint.owner, avoid) if endpoint.replicated and "replica" not in parts else None
             key_parts = {**parts, "replica": replica} if replica else parts
             limit = per_try if deadline is None else max(0.1, min(per_try, deadline - time.monotonic()))
+            token = zenoh.CancellationToken() if scope is not None else None
+            forget = scope.on_cancel(token.cancel) if scope is not None and token is not None else None
             try:
-                reply = request(self.session, endpoint.key(**key_parts), message, endpoint.reply, limit, on_progress)
-                return reply
+                key = endpoint.key(**key_parts)
+                return request(self.session, key, message, endpoint.reply, limit, on_progress, request_id=request_id,
+                               cancellation=token)  # fmt: skip
             except TapaError as exc:
+                if scope is not None and scope.cancelled:  # the wait was ended for it: no retry, say why
+                    raise scope.error() from None
                 exc.details.setdefault("service", endpoint.owner)
                 if not _again(exc, attempt, policy, deadline, backoff):
                     raise
@@ -144,6 +157,8 @@ class Client:
                     time.sleep(backoff)
                     backoff = min(backoff * 2, policy.max_backoff_s)
             finally:
+                if forget is not None:
+                    forget()
                 if replica:
                     with self._lock:
                         self.in_flight[endpoint.owner, replica] -= 1
@@ -161,6 +176,10 @@ class Client:
             self.wait_for(service)
             avoid.clear()
         raise TapaError(ErrorCode.UNAVAILABLE, f"no {service} replica is alive", {"service": service})
+
+    def cancel(self, request_id: str) -> None:
+        """Tell every service working for ``request_id`` to stop (``tapa/cancel/<id>``; nobody answers)."""
+        self.session.put(keys.cancel(request_id), b"")
 
     def close(self) -> None:
         with self._live_lock:

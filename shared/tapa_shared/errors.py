@@ -21,6 +21,8 @@ class ErrorCode(StrEnum):
     BUSY = "busy"  # bounded queue is full: retry later
     TIMEOUT = "timeout"  # a service did not answer in time
     UNAVAILABLE = "unavailable"  # no live service answers that key
+    CANCELLED = "cancelled"  # the caller cancelled the request (tapa/cancel/<request id>, HTTP DELETE)
+    FINISHED = "finished"  # the request already ended (done, failed): there is nothing to cancel
     INTERNAL = "internal"  # a bug: the service logged a traceback and keeps serving
 
 

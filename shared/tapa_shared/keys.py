@@ -172,6 +172,29 @@ def alive_parts(key: str) -> tuple[str, str] | None:
         return None
 
 
+# --- cancellation ----------------------------------------------------------------------
+
+# A put on ``tapa/cancel/<request id>`` stops the work for that request wherever it runs (see
+# ``cancel.py``): the callers of a streaming endpoint put it, the processes serving one subscribe.
+CANCEL = "tapa/cancel/{request}"
+CANCEL_ANY = "tapa/cancel/*"
+
+
+def cancel(request_id: str) -> str:
+    return f"tapa/cancel/{check_chunk(request_id, 'request id')}"
+
+
+def cancel_part(key: str) -> str | None:
+    """The request id of a cancel key, or None for a key that is not one of ours."""
+    chunks = str(key).split("/")
+    if len(chunks) != 3 or chunks[:2] != [ROOT, "cancel"]:
+        return None
+    try:
+        return check_chunk(chunks[2], "request id")
+    except ValueError:
+        return None
+
+
 # --- documentation ----------------------------------------------------------------------
 
 
@@ -187,4 +210,8 @@ def key_table() -> str:
         flow = f"{_type_name(e.request)} → {'Progress* then ' if e.streaming else ''}{_type_name(e.reply)}"
         rows.append(f"| `{key}` | {e.owner} | {flow} | {e.summary} |")
     rows.append("| `tapa/alive/<service>/<id>` | every process | liveliness token | who is running |")
+    rows.append(
+        "| `tapa/cancel/<request>` | callers of a streaming endpoint | put, no payload | "
+        "stop the work for that request id (the queries' attachment) |"
+    )
     return "\n".join(rows)

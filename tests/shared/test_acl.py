@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import stat
+import time
 
 import pytest
 
@@ -11,7 +12,7 @@ from tapa_shared.acl import Credentials
 from tapa_shared.client import Client
 from tapa_shared.config import BusConfig, RouterConfig
 from tapa_shared.errors import ErrorCode, TapaError
-from tapatest import free_port
+from tapatest import free_port, wait_until
 
 
 @pytest.fixture
@@ -118,3 +119,26 @@ def test_no_or_a_wrong_password_cannot_join(secured):
         bus.open_session(_as("tapa", secured, password="wrong"), "intruder")
     with pytest.raises(TapaError):
         bus.open_session(BusConfig(connect=[endpoint], connect_timeout_s=3), "anonymous")
+
+
+def test_a_caller_of_long_work_may_cancel_it_and_nobody_else_may(secured):
+    """``tapa/cancel/*``: the gateway (it calls the planner) is heard, a detector (it calls nothing) is not."""
+    planner = bus.Service("planner", _as("planner", secured), "p1")
+    planner.serve(keys.PLANNER_PLAN, lambda request, emit: None)  # serving long work: it listens for cancels
+    gateway = bus.open_session(_as("gateway", secured), "gateway")
+    detector = bus.open_session(_as("detector", secured), "detector")
+
+    def heard(session, request_id: str) -> bool:
+        session.put(keys.cancel(request_id), b"")
+        return wait_until(lambda: planner.cancels.was_cancelled(request_id), 0.5)
+
+    try:
+        assert wait_until(lambda: heard(gateway, "first"), 10), "the gateway's cancel never reached the planner"
+        detector.put(keys.cancel("rogue"), b"")
+        assert heard(gateway, "second")
+        time.sleep(0.3)
+        assert not planner.cancels.was_cancelled("rogue"), "a detector must not cancel other components' work"
+    finally:
+        detector.close()
+        gateway.close()
+        planner.close()

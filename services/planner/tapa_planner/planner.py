@@ -18,7 +18,7 @@ from dataclasses import dataclass
 import llama_cpp
 import msgspec
 
-from tapa_shared import needs
+from tapa_shared import cancel, needs
 from tapa_shared.errors import ErrorCode, TapaError
 from tapa_shared.plans import DONE, natural_name, parse_plan
 from tapa_shared.prompts import one_line
@@ -378,6 +378,7 @@ class _Decoding:
                 return "done"
             if out.completion_tokens >= options.max_tokens:
                 break
+            cancel.check()  # its caller called it off (tapa/cancel/<request id>): stop between tokens
             if time.perf_counter() > self.deadline:
                 raise TapaError(
                     ErrorCode.TIMEOUT,

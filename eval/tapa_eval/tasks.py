@@ -6,7 +6,9 @@ One task a line::
      "goal": [["placed", ["Mug", "Cup"], "CoffeeMachine"], ["on", "CoffeeMachine"]]}
 
 Optional fields: ``init`` (predicates that hold at the start where the scene is not in its
-default state: everything off, closed, whole and empty), ``room`` and ``notes`` (informative).
+default state: everything off, closed, whole and empty), ``tags`` (labels a report may group by:
+``compound`` for two or three sub-goals in one request, ``indirect`` for a need rather than a
+command), ``room`` and ``notes`` (informative).
 An *infeasible* task names, in ``absent``, the types it needs that the scene does not have (a
 banana in a bathroom); its ``goal`` may be empty, and only a "cannot" answer naming one of them
 succeeds.
@@ -60,6 +62,7 @@ class Task(msgspec.Struct, kw_only=True):
     goal: list
     init: list = []
     absent: list[str] = []  # types the task needs and the scene lacks: only "cannot" succeeds
+    tags: list[str] = []  # labels for reports ("compound", "indirect"); never change how a plan is judged
     line: int = 0
 
     @property
@@ -136,7 +139,12 @@ def parse_task(text: str, line: int) -> Task:
         raise TaskError(f"field 'init' must be a list of conditions, got {init!r}")
     for raw in init:
         parse_predicate(raw, INIT_PREDICATES)
-    return Task(id=task_id, scene=scene, instruction=instruction, goal=goal, init=init, absent=absent, line=line)
+    tags = data.get("tags", [])
+    if not isinstance(tags, list) or not all(isinstance(t, str) and t.strip() for t in tags):
+        raise TaskError(f"field 'tags' must be a list of non-empty strings, got {tags!r}")
+    return Task(
+        id=task_id, scene=scene, instruction=instruction, goal=goal, init=init, absent=absent, tags=tags, line=line
+    )
 
 
 def _json_lines(text: str) -> Iterable[tuple[int, str]]:

@@ -1,9 +1,16 @@
 """Scene expansion: seeded, room-type-consistent, and blind to the validation and test floor plans."""
 
+import json
+import re
+
 import pytest
 
 from tapa_shared.ithor import split_of
-from tapa_train import augment, scenes
+from tapa_train import augment, expert, scenes
+from tapatest import ROOT
+
+# The benchmark's held-out task files: no training sample may come from their scenes or reuse their words.
+HELD_OUT = (ROOT / "eval" / "tasks" / "validation.jsonl", ROOT / "eval" / "tasks" / "test.jsonl")
 
 
 @pytest.fixture(scope="module")
@@ -53,3 +60,26 @@ def test_never_uses_validation_or_test_floor_plans(lists):
     train_types = {(s.room, t) for s in scenes.scenes("train") for t in s.objects}
     for lst in lists:  # nothing can come from a held-out plan: every type was seen in training plans
         assert all((lst.room, t) in train_types for t in lst.objects), lst.key
+
+
+def _held_out_tasks() -> list[dict]:
+    return [json.loads(line) for path in HELD_OUT for line in path.read_text().splitlines() if line.startswith("{")]
+
+
+def _words(text: str) -> str:
+    return re.sub(r"[^a-z ]+", "", text.lower()).strip()
+
+
+def test_no_training_sample_comes_from_the_benchmark_scenes_or_phrasings(lists):
+    tasks = _held_out_tasks()
+    held_out_scenes = {t["scene"] for t in tasks}
+    assert {split_of(s) for s in held_out_scenes} == {"val", "test"}  # the task files stay on held-out plans
+    assert {t["scene"] for t in tasks if t["id"].startswith("test-")} == {
+        f"FloorPlan{base + i}" for base in (0, 200, 300, 400) for i in range(26, 31)
+    }
+    assert not held_out_scenes & {s.scene for s in scenes.scenes("train")}
+    assert not held_out_scenes & {x.scene for x in lists}
+    samples = list(expert.generate(lists, per_list=3, seed=0))
+    assert len(samples) > 2000 and not held_out_scenes & {s.scene for s in samples}
+    test_words = {_words(t["instruction"]) for t in tasks if t["id"].startswith("test-")}
+    assert not test_words & {_words(s.instruction) for s in samples}  # the test split's phrasings never train

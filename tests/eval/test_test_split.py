@@ -6,6 +6,7 @@ for choosing a recipe; ``tests/train/test_augment.py`` checks that no training s
 from __future__ import annotations
 
 import re
+import subprocess
 from collections import Counter
 
 import pytest
@@ -15,7 +16,7 @@ from tapa_eval.runner import prepare
 from tapa_eval.tasks import World, load_tasks, read_references, reference_path
 from tapa_shared.ithor import split_of
 from tapa_shared.plans import format_plan
-from tapatest import ROOT
+from tapatest import ROOT, VENV_BIN, bus_env
 
 TEST = ROOT / "eval" / "tasks" / "test.jsonl"
 VALIDATION = ROOT / "eval" / "tasks" / "validation.jsonl"
@@ -86,3 +87,15 @@ def test_test_tasks_pass_the_scene_checks(test_split, sim):
     tasks, _ = test_split
     ready, problems = prepare(tasks, sim)
     assert problems == [] and len(ready) == len(tasks)
+
+
+def test_check_accepts_the_test_split(sim, router_endpoint):
+    out = subprocess.run(
+        [str(VENV_BIN / "tapa-eval"), "check", "--tasks", str(TEST), "--strict"],
+        env=bus_env(router_endpoint),
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert out.returncode == 0, out.stderr
+    assert "reference plans succeed" in out.stdout

@@ -34,8 +34,8 @@ from __future__ import annotations
 
 import functools
 import re
-from dataclasses import dataclass
 
+from tapa_shared.actions import Resolution
 from tapa_shared.ithor import OBJECT_TYPES as KNOWN_TYPES
 from tapa_shared.plans import PERSON, natural_name, resolve_name
 
@@ -261,17 +261,6 @@ MEASURE_WORDS: frozenset[str] = frozenset({"slice", "slices", "piece", "pieces",
 _ALIAS_KEY = {re.sub(r"[\s_\-]+", "", k.casefold()): v for k, v in ALIASES.items()}
 _VOCABULARY: tuple[str, ...] = (*ALIASES, *KNOWN_TYPES, *PERSON_NOUNS, *SUBSTANCES)
 _WORD = re.compile(r"[a-z0-9]+")
-
-
-@dataclass(frozen=True)
-class Resolution:
-    """What a written name may mean."""
-
-    written: str
-    types: tuple[str, ...] = ()  # acceptable AI2-THOR types, best first; () when it names nothing known
-    person: bool = False  # the hand-over target
-    substance: bool = False  # water, coffee...: what a container holds
-    part: str = ""  # "lid" when the name is a part (or piece) of the object
 
 
 def vocabulary() -> tuple[str, ...]:

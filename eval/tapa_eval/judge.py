@@ -15,11 +15,11 @@ from collections.abc import Sequence
 
 import msgspec
 
+from tapa_shared.actions import World
 from tapa_shared.plans import format_plan, parse_plan
 from tapa_shared.schemas import ObjectInfo, PlanStep
 
 from . import aliases
-from .executor import World
 from .tasks import Task
 
 

@@ -21,10 +21,10 @@ from typing import TYPE_CHECKING
 
 import msgspec
 
+from tapa_shared.actions import FLOOR, World
 from tapa_shared.errors import ErrorCode, TapaError
 from tapa_shared.schemas import ExploreParams, PlanStep, SearchOptions, TruthReply
 
-from .executor import FLOOR, World
 from .judge import Verdict, judge
 from .remote import Remote
 from .tasks import Problem, Task, check_in_scene

@@ -29,10 +29,9 @@ from typing import Any
 
 import msgspec
 
+from tapa_shared.actions import INIT_PREDICATES, PREDICATES, Predicate, World
 from tapa_shared.plans import natural_name
 from tapa_shared.schemas import ATOMIC_ACTIONS, PlanStep
-
-from .executor import INIT_PREDICATES, PREDICATES, Predicate, World
 
 _SCENE = re.compile(r"^[A-Za-z0-9_.\-]{1,64}$")
 _TYPE = re.compile(r"^[A-Za-z][A-Za-z0-9]*$")

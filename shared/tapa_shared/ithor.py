@@ -51,6 +51,53 @@ OBJECT_TYPES: tuple[str, ...] = (
 )  # fmt: skip
 
 
+# AI2-THOR's interaction flags per type, by majority over the 120 floor plans' instances (a Chair
+# is a receptacle in 115 of 122; tests/shared/test_ithor.py recomputes them from procthor's
+# metadata). A world built from an object list, which has types but no instances, takes these.
+PICKUPABLE = frozenset(
+    {"AlarmClock", "AluminumFoil", "Apple", "BaseballBat", "BasketBall", "Book", "Boots", "Bottle", "Bowl", "Box",
+     "Bread", "ButterKnife", "CD", "Candle", "CellPhone", "Cloth", "CreditCard", "Cup", "DishSponge", "Dumbbell",
+     "Egg", "Footstool", "Fork", "HandTowel", "Kettle", "KeyChain", "Knife", "Ladle", "Laptop", "Lettuce", "Mug",
+     "Newspaper", "Pan", "PaperTowelRoll", "Pen", "Pencil", "PepperShaker", "Pillow", "Plate", "Plunger", "Pot",
+     "Potato", "RemoteControl", "SaltShaker", "ScrubBrush", "SoapBar", "SoapBottle", "Spatula", "Spoon",
+     "SprayBottle", "Statue", "TableTopDecor", "TeddyBear", "TennisRacket", "TissueBox", "ToiletPaper", "Tomato",
+     "Towel", "Vase", "Watch", "WateringCan", "WineBottle"}
+)  # fmt: skip
+OPENABLE = frozenset(
+    {"Blinds", "Book", "Box", "Cabinet", "Drawer", "Fridge", "Kettle", "Laptop", "LaundryHamper", "Microwave",
+     "Safe", "ShowerCurtain", "ShowerDoor", "Toilet"}
+)  # fmt: skip
+TOGGLEABLE = frozenset(
+    {"Candle", "CellPhone", "CoffeeMachine", "DeskLamp", "Desktop", "Faucet", "FloorLamp", "Laptop", "LightSwitch",
+     "Microwave", "ShowerHead", "StoveKnob", "Television", "Toaster"}
+)  # fmt: skip
+SLICEABLE = frozenset({"Apple", "Bread", "Egg", "Lettuce", "Potato", "Tomato"})
+RECEPTACLE = frozenset(
+    {"ArmChair", "Bathtub", "BathtubBasin", "Bed", "Bowl", "Box", "Cabinet", "Chair", "CoffeeMachine", "CoffeeTable",
+     "CounterTop", "Cup", "Desk", "DiningTable", "DogBed", "Drawer", "Dresser", "Floor", "Footstool", "Fridge",
+     "GarbageCan", "HandTowelHolder", "LaundryHamper", "Microwave", "Mug", "Ottoman", "Pan", "Plate", "Pot", "Safe",
+     "Shelf", "SideTable", "SinkBasin", "Sofa", "Stool", "StoveBurner", "TVStand", "Toaster", "Toilet",
+     "ToiletPaperHanger", "TowelHolder"}
+)  # fmt: skip
+FLAG_SETS: dict[str, frozenset[str]] = {
+    "pickupable": PICKUPABLE,
+    "openable": OPENABLE,
+    "toggleable": TOGGLEABLE,
+    "sliceable": SLICEABLE,
+    "receptacle": RECEPTACLE,
+}
+# The openable types whose instances start open in the floor plans (every box and laptop; no other).
+OPEN_AT_START = frozenset({"Box", "Laptop"})
+_KNOWN = frozenset(OBJECT_TYPES)
+
+
+def type_flags(object_type: str) -> dict[str, bool] | None:
+    """The interaction flags of an AI2-THOR type (``ObjectInfo``'s names); None for a type it does not have."""
+    if object_type not in _KNOWN:
+        return None
+    return {flag: object_type in members for flag, members in FLAG_SETS.items()}
+
+
 def scene_name(group: RoomGroup, local: int) -> str:
     """``FloorPlan<base + local>`` for the ``local``-th plan (1-based) of a room group."""
     return f"FloorPlan{group.base + local}"

@@ -27,7 +27,7 @@ import re
 from collections.abc import Sequence
 from dataclasses import dataclass
 
-from .ithor import OBJECT_TYPES
+from .ithor import OBJECT_TYPES, PICKUPABLE
 from .plans import natural_name
 
 # Written phrase -> the types it may mean, best first (beside every type's own natural name).
@@ -116,16 +116,6 @@ IMPLIED: dict[str, tuple[str, tuple[str, ...]]] = {
 }
 PLACE_WORDS = frozenset({"in", "into", "on", "onto", "inside", "under", "to", "at", "beside", "next"})
 IGNORED_TYPES = frozenset({"Floor"})  # every room has one; never a reason to search or refuse
-# Objects a task handles (the robot can pick them up); anything else is a tool, place or appliance.
-PICKUPABLE = frozenset(
-    {"AlarmClock", "AluminumFoil", "Apple", "BaseballBat", "BasketBall", "Book", "Boots", "Bottle", "Bowl", "Box",
-     "Bread", "ButterKnife", "CD", "Candle", "CellPhone", "Cloth", "CreditCard", "Cup", "DishSponge", "Dumbbell",
-     "Egg", "Fork", "GarbageBag", "HandTowel", "Kettle", "KeyChain", "Knife", "Ladle", "Laptop", "Lettuce", "Mug",
-     "Newspaper", "Pan", "PaperTowelRoll", "Pen", "Pencil", "PepperShaker", "Pillow", "Plate", "Plunger", "Pot",
-     "Potato", "RemoteControl", "SaltShaker", "ScrubBrush", "SoapBar", "SoapBottle", "Spatula", "Spoon",
-     "SprayBottle", "Statue", "TableTopDecor", "TeddyBear", "TennisRacket", "TissueBox", "ToiletPaper", "Tomato",
-     "Towel", "Vase", "Watch", "WateringCan", "WineBottle"}
-)  # fmt: skip
 
 _WORD = re.compile(r"[a-z0-9]+")
 _CLAUSE = re.compile(r"[.,;:!?]")
@@ -229,7 +219,7 @@ def assess(instruction: str, objects: Sequence[str]) -> Assessment:
     if not missing:
         return Assessment(needs, missing, "")
 
-    def handled(need: Need) -> bool:
+    def handled(need: Need) -> bool:  # an object the task moves; anything else is a tool, place or appliance
         return not need.implied and not need.place and set(need.types) <= PICKUPABLE
 
     partial = any(handled(n) for n in needs if n not in missing) and all(handled(n) for n in missing)

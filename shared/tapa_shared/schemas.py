@@ -327,6 +327,9 @@ class PlanOptions(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
     # Check the instruction's needs (tapa_shared.needs) against the list: a needed object that is not
     # there is a "cannot" answer, never a plan for a stand-in. Off: plan from the list whatever it lacks.
     needs: bool = True
+    # Check each decoded step against the symbolic state of the list (tapa_shared.actions): a step
+    # whose precondition fails is taken back and decoded again with that choice banned. Greedy only.
+    verify: bool = True
 
 
 class PlanRequest(Message):
@@ -366,6 +369,11 @@ class PlanReply(Message):
     # Not empty: the task cannot be done without what is missing ("cannot: no apple was found"); no steps.
     cannot: str = ""
     skipped: list[str] = []  # missing needs the plan does without (a task done in part)
+    # Every step was checked against the list's symbolic state and passed (options.verify). False:
+    # not checked (verify off, sampling, no list), or a step still failed when the resamples ran out.
+    verified: bool = False
+    resamples: int = 0  # steps taken back and decoded again
+    rejected: list[str] = []  # lines whose step failed its check, each with the precondition that failed
 
 
 # --- gateway ---------------------------------------------------------------------------

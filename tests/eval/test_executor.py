@@ -6,7 +6,7 @@ import pytest
 from evalminis import kitchen, obj
 
 from tapa_eval.aliases import resolve
-from tapa_eval.executor import World
+from tapa_shared.actions import World
 
 
 def act(world: World, action: str, *names: str, text: str = ""):

@@ -5,10 +5,10 @@ from __future__ import annotations
 
 import pytest
 
-from tapa_eval.executor import World
 from tapa_eval.judge import judge
 from tapa_eval.runner import prepare
 from tapa_eval.tasks import Task, load_tasks, read_references, read_tasks, reference_path
+from tapa_shared.actions import World
 from tapa_shared.plans import format_plan
 from tapatest import ROOT
 

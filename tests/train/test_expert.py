@@ -5,9 +5,10 @@ import string
 
 import pytest
 
+from tapa_shared import ithor
 from tapa_shared.ithor import ROOM_TYPES
 from tapa_shared.plans import parse_plan
-from tapa_train import augment, expert, filters, judging, scenes
+from tapa_train import augment, expert, filters, judging
 from tapa_train.families import CLOSABLE_FOR, FAMILIES, OPENABLE, PRESS_SWITCHES, ROTARY, SLICEABLE, SMALL, SURFACES
 
 
@@ -54,7 +55,7 @@ def test_phrasings_only_use_required_roles():
 
 
 def test_object_classes_match_the_metadata_flags():
-    flags = scenes.type_flags()
+    flags = {t: ithor.type_flags(t) for t in ithor.OBJECT_TYPES}
     assert all(flags[t]["pickupable"] for t in SMALL)
     assert all(flags[t]["receptacle"] for t in (*SURFACES, *CLOSABLE_FOR))
     assert all(flags[t]["openable"] for t in OPENABLE)

@@ -6,7 +6,7 @@ steps when present, phrasings (requests, commands, questions and indirect wishes
 asks) and a builder that writes the steps *and* the goal conditions they reach, in TaPA-Bench's
 task format (``["placed", "Mug", "CoffeeMachine"]``). Step sentences use ``{role}``
 placeholders filled with natural names, so a plan only names objects of its list. The steps
-follow the judge's action semantics (eval/tapa_eval/executor.py): Place frees the hand, a
+follow the judge's action semantics (tapa_shared.actions): Place frees the hand, a
 Release at the person delivers, a held knife plus Press on a sliceable food cuts it, a running
 faucet fills what stands in a basin, and switching follows the words "on"/"off".
 """

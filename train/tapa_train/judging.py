@@ -1,29 +1,16 @@
 """TaPA-Bench's judge applied to dataset samples (tapa_eval is a library, imported as such).
 
-A sample's object list is a set of types, so its world has one instance per type with the
-training plans' flags for that type (``scenes.type_flags``). Expert samples carry their goal;
-teacher samples have none, so for them the judge checks executability only (no hallucinated
-target, no counterfactual step).
+A sample's object list is a set of types, so its world has one instance per type with that
+type's flags (``tapa_shared.actions.type_objects``, the world the planner checks steps in).
+Expert samples carry their goal; teacher samples have none, so for them the judge checks
+executability only (no hallucinated target, no counterfactual step).
 """
 
 from __future__ import annotations
 
-from collections.abc import Sequence
-
-from tapa_shared.schemas import ObjectInfo
+from tapa_shared.actions import type_objects
 
 from .dataset import Sample
-from .scenes import type_flags
-
-
-def world_objects(types: Sequence[str]) -> list[ObjectInfo]:
-    flags = type_flags()
-    default = dict.fromkeys(("pickupable", "openable", "toggleable", "sliceable", "receptacle"), False)
-    origin = (0.0, 0.0, 0.0)
-    return [
-        ObjectInfo(object_id=f"{t}|1", object_type=t, position=origin, size=origin, **flags.get(t, default))
-        for t in dict.fromkeys(types)
-    ]
 
 
 def verdict(sample: Sample, use_text: bool = True):
@@ -33,7 +20,7 @@ def verdict(sample: Sample, use_text: bool = True):
 
     task = Task(id=sample.key, scene=sample.scene, instruction=sample.instruction, goal=sample.goal, init=sample.init)
     plan = sample.output if use_text else sample.steps
-    return judge(task, plan, world_objects(sample.objects), room=sample.room)
+    return judge(task, plan, type_objects(sample.objects), room=sample.room)
 
 
 def accepts(sample: Sample) -> tuple[bool, str]:

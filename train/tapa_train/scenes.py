@@ -61,25 +61,3 @@ def placement_allowed(room: str) -> dict[str, bool]:
     """
     key = next(g.placement_key for g in ROOMS if g.room == room)
     return {t: bool(v) for t, v in _placement()[key].items() if v is not None}
-
-
-FLAGS = ("pickupable", "openable", "toggleable", "sliceable", "receptacle")
-
-
-@functools.cache
-def type_flags() -> dict[str, dict[str, bool]]:
-    """Object type -> AI2-THOR's interaction flags, by majority over the training plans' instances.
-
-    Augmented lists mix types from several plans, so the judge's world for such a list is built
-    from these per-type flags rather than from one plan's instances.
-    """
-    counts: dict[str, dict[str, int]] = {}
-    meta = _metadata()
-    for group in ROOMS:
-        for local in SPLITS["train"]:
-            for o in meta[group.metadata_key][local - 1]:
-                c = counts.setdefault(o["objectType"], dict.fromkeys(("n", *FLAGS), 0))
-                c["n"] += 1
-                for flag in FLAGS:
-                    c[flag] += bool(o[flag])
-    return {t: {f: 2 * c[f] >= c["n"] for f in FLAGS} for t, c in counts.items()}

@@ -52,6 +52,12 @@ class PlannerConfig(ServiceConfig):
     # Grammar: at most this many free words per step (keeps decoding bounded).
     max_words: int = 12
     grammar_cache: int = 64
+    # Verified decoding (options.verify): how often one step may be taken back and decoded again, how
+    # often in a whole plan, and how many of the model's best tokens each position remembers to pick
+    # the one it was least sure of.
+    verify_resamples: int = 3
+    verify_budget: int = 10
+    verify_top: int = 8
     # Keep the evaluated prompt prefix between requests (llama.cpp KV cache reuse).
     prefix_cache: bool = True
 

@@ -8,17 +8,20 @@ part (header, rules, few-shot examples) first, so a request only evaluates its o
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import logging
+import re
 import threading
 import time
-from collections.abc import Callable, Generator, Iterator
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 
 import llama_cpp
 import msgspec
 
 from tapa_shared import cancel, needs
+from tapa_shared.actions import PlanChecker
 from tapa_shared.errors import ErrorCode, TapaError
 from tapa_shared.plans import DONE, natural_name, parse_plan
 from tapa_shared.prompts import one_line
@@ -26,7 +29,7 @@ from tapa_shared.schemas import NeedInfo, PlanOptions, PlanReply, PlanRequest, P
 
 from .config import PlannerConfig
 from .grammar import compile_grammar, plan_grammar
-from .greedy import GreedyGrammar, greedy_tokens
+from .greedy import GreedyDecoder, GreedyGrammar
 from .models import UNTUNED_FEW_SHOT, LoadedModel, load_model
 from .prompt import BUILTIN_EXAMPLES, PromptBuilder, Segment, load_examples
 
@@ -55,6 +58,9 @@ class _Decoded:
     completion_tokens: int
     first_token_at: float  # time.perf_counter() of the first sampled token
     first_step_at: float  # ... and of the first complete step (0.0: none)
+    verified: bool = False
+    resamples: int = 0
+    rejected: list[str] = dataclasses.field(default_factory=list)  # failed lines, with why
 
 
 def _step_key(step: PlanStep) -> tuple:
@@ -256,7 +262,7 @@ class Planner:
         with self._lock:
             decode_started = time.perf_counter()
             cached = self._restore_prefix()
-            decoded = decoding.run(self._generate(tokens, options, grammar))
+            decoded = decoding.run(self._generate(tokens, options, grammar, verify=decoding.checker is not None))
             finished = time.perf_counter()
         first_token_at = decoded.first_token_at or finished
         prompt_s = first_token_at - decode_started
@@ -288,16 +294,23 @@ class Planner:
             completion_tokens=decoded.completion_tokens,
             timings=timings,
             finish_reason=decoded.finish,
+            verified=decoded.verified,
+            resamples=decoded.resamples,
+            rejected=decoded.rejected,
         )
 
+    def greedy(self, options: PlanOptions) -> bool:
+        """Whether ``options`` decode greedily (the fast path, and the one verified decoding runs on)."""
+        return options.temperature == 0.0 and self.cfg.repeat_penalty == 1.0
+
     def _generate(
-        self, tokens: list[int], options: PlanOptions, grammar: llama_cpp.LlamaGrammar | None
-    ) -> Generator[int, None, None]:
+        self, tokens: list[int], options: PlanOptions, grammar: llama_cpp.LlamaGrammar | None, verify: bool
+    ) -> Iterator[int]:
         """The sampled tokens after ``tokens``; call with the prefix restored and the lock held."""
         cfg = self.cfg
-        if options.temperature == 0.0 and cfg.repeat_penalty == 1.0:  # greedy: the same tokens, sooner
+        if self.greedy(options):  # the same tokens as the sampler chain, sooner
             checker = GreedyGrammar(self._vocab, grammar, self.llm.n_vocab()) if grammar is not None else None
-            return greedy_tokens(self.llm, tokens, checker)
+            return GreedyDecoder(self.llm, tokens, checker, keep_top=cfg.verify_top if verify else 0)
         self.llm.set_seed(options.seed)
         return self.llm.generate(
             tokens,
@@ -314,10 +327,20 @@ def _need_infos(assessment: needs.Assessment) -> list[NeedInfo]:
     return [NeedInfo(word=n.word, types=list(n.types), implied=n.implied) for n in assessment.needs]
 
 
+# Where a step line says what it does: its action word and its target clause. Verified decoding
+# takes a step back at one of their tokens, never in the free words between them.
+_ACTION_SPAN = re.compile(r"^\s*Step\s*\d+\s*[.:)]\s*([A-Za-z]+)")
+_TARGET_SPAN = re.compile(r"\(\s*Targets?\s*:([^()]*)\)", re.IGNORECASE)
+
+
 class _Decoding:
     """One request's decoding: what was asked, the lines and steps decoded so far, and why it stopped.
 
     Lines become steps as they complete; steps go through the loop guard to ``on_step`` in order.
+    With verification, each step is first applied to the symbolic state of the object list
+    (``PlanChecker``); one whose precondition fails is taken back: the decoder rewinds to the token
+    of its action or targets where the model's best alternative came closest, bans the token it
+    chose there and decodes on, a bounded number of times per step and per plan.
     """
 
     def __init__(
@@ -338,10 +361,22 @@ class _Decoding:
         self.out = _Decoded("", [], [], "length", 0, 0.0, 0.0)
         self.lines: list[str] = []
         self.guard = _LoopGuard()
+        verify = options.verify and bool(checked.objects) and planner.greedy(options)
+        self.checker = PlanChecker(checked.objects) if verify else None
+        self.out.verified = verify
+        self.decoder: GreedyDecoder | None = None
+        self.pieces: list[bytes] = []  # each sampled token's bytes, aligned with the decoder's tokens
+        self.line_start = 0  # index of the first token of the line being decoded
+        self.line_skip = 0  # bytes of that token that end the line before
+        self.line_resamples = 0
 
-    def run(self, generator: Generator[int, None, None]) -> _Decoded:
+    def run(self, generator: Iterator[int]) -> _Decoded:
         """Decode what ``generator`` samples until the plan ends; ``out.raw`` is set whatever happens."""
         out = self.out
+        if isinstance(generator, GreedyDecoder) and generator.keep_top:
+            self.decoder = generator
+        elif self.checker is not None:
+            self.checker, out.verified = None, False
         try:
             out.finish = self._decode_lines(generator)
             if out.finish != "repeat":
@@ -349,7 +384,7 @@ class _Decoding:
                     self._emit(step)
             return out
         finally:
-            generator.close()
+            generator.close()  # type: ignore[attr-defined]
             out.raw = "\n".join(self.lines)
 
     def _decode_lines(self, generator: Iterator[int]) -> str:
@@ -364,12 +399,18 @@ class _Decoding:
                 finish = "stop"
                 break
             out.completion_tokens += 1
-            pending += llm.detokenize([token])
+            piece = llm.detokenize([token])
+            self.pieces.append(piece)
+            pending += piece
             *complete, pending = pending.split(b"\n")
             for raw_line in complete:
                 line = raw_line.decode("utf-8", "replace")
-                self.lines.append(line)
                 stop = self._take_line(line)
+                if stop == _REWOUND:
+                    pending = self._line_bytes()
+                    break
+                self.lines.append(line)
+                self._next_line(len(pending))
                 if stop:
                     return stop
             if self.grammar is not None and pending == DONE_BYTES:
@@ -389,17 +430,37 @@ class _Decoding:
             line = pending.decode("utf-8", "replace")
             self.lines.append(line)
             if self.grammar is None:  # under the grammar an unfinished line is an unfinished step: raw only
-                return self._take_line(line) or finish
+                return self._take_line(line, last=True) or finish
         return finish
 
-    def _take_line(self, line: str) -> str | None:
-        """Parse one decoded line into ``out``; return why decoding should stop, if it should."""
+    def _next_line(self, carried: int) -> None:
+        """The line ended: the next one starts in the last token when some of its bytes are carried over."""
+        self.line_start = len(self.pieces) - (1 if carried else 0)
+        self.line_skip = len(self.pieces[-1]) - carried if carried else 0
+        self.line_resamples = 0
+
+    def _line_bytes(self) -> bytes:
+        """The bytes of the line being decoded, after a rewind (the decoder's tokens since its start)."""
+        del self.pieces[len(self.decoder.tokens) :]  # type: ignore[union-attr]
+        return b"".join(self.pieces[self.line_start :])[self.line_skip :]
+
+    def _take_line(self, line: str, last: bool = False) -> str | None:
+        """Parse one decoded line into ``out``; return why decoding should stop, if it should
+        (``_REWOUND``: the line's step was taken back and the line is being decoded again)."""
         if line.lstrip().startswith(_FREE_TEXT_STOPS):
             return "stop"
         out = self.out
         parsed = parse_plan(line, self.checked.objects)
         if parsed.done:
             return "done"
+        for step in parsed.steps:
+            if self.checker is not None:
+                outcome = self.checker.check(step)
+                if outcome.status == "counterfactual":
+                    out.rejected.append(f"{line.strip()}: {outcome.reason}")
+                    if not last and self._resample(line):
+                        return _REWOUND
+                    out.verified = False  # kept although it failed: the resamples ran out
         for name in parsed.unknown_targets:
             if name not in out.unknown:
                 out.unknown.append(name)
@@ -413,9 +474,46 @@ class _Decoding:
                 return "max_steps"
         return None
 
+    def _resample(self, line: str) -> bool:
+        """Take the failed step back and rewind the decoder into it; False when that is not allowed
+        or nothing could change (the line is then kept as it is)."""
+        cfg, decoder = self.planner.cfg, self.decoder
+        assert decoder is not None
+        if self.line_resamples >= cfg.verify_resamples or self.out.resamples >= cfg.verify_budget:
+            return False
+        positions = self._telling_positions(line)
+        options = decoder.alternatives(self.line_start, positions)
+        if not options:
+            return False
+        position = min(options, key=lambda p: (options[p][1], p))
+        self.line_resamples += 1
+        self.out.resamples += 1
+        decoder.rewind(position, ban=decoder.tokens[position])
+        return True
+
+    def _telling_positions(self, line: str) -> set[int]:
+        """The tokens of the current line that spell its action or its targets (all of it if neither is found)."""
+        encoded = line.encode("utf-8")
+        spans = []
+        for pattern in (_ACTION_SPAN, _TARGET_SPAN):
+            match = pattern.search(line)
+            if match:
+                start, end = match.span(1)
+                spans.append((len(line[:start].encode("utf-8")), len(line[:end].encode("utf-8"))))
+        spans = spans or [(0, len(encoded))]
+        positions, end = set(), -self.line_skip  # byte offsets in the line of each of its tokens
+        for index in range(self.line_start, len(self.pieces)):
+            start, end = end, end + len(self.pieces[index])
+            if any(start < b and a < end for a, b in spans):
+                positions.add(index)
+        return positions
+
     def _emit(self, step: PlanStep) -> None:
         self.out.steps.append(step)
         if len(self.out.steps) == 1:
             self.out.first_step_at = time.perf_counter()
         if self.on_step is not None:
             self.on_step(step)
+
+
+_REWOUND = "rewound"  # _take_line: not a reason to stop; the line is decoded again

@@ -1,4 +1,9 @@
-"""The symbolic executor: a plan's atomic actions run against a scene's ground-truth objects.
+"""The action table: what each of the 11 atomic actions needs and does, as a symbolic executor.
+
+One table for every part that reasons about plans: TaPA-Bench's judge runs a plan against a
+scene's ground-truth objects (``tapa_eval.judge``), the dataset builder keeps only the samples
+the judge accepts, and the planner checks each step as it is decoded against the object list it
+was given (``PlanChecker``; never ground truth).
 
 State: the agent's two hands, where it stands (the object it last moved to, or the person),
 and per object instance: on/off, open/closed, sliced, filled (received a Pour), delivered
@@ -39,10 +44,9 @@ import re
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
 
-from tapa_shared.plans import PERSON
-from tapa_shared.schemas import ATOMIC_ACTIONS, ObjectInfo
-
-from .aliases import Resolution
+from . import ithor
+from .plans import PERSON
+from .schemas import ATOMIC_ACTIONS, ObjectInfo, PlanStep
 
 # Goal predicate -> number of type arguments. Each argument is a type or a list of acceptable types.
 PREDICATES: dict[str, int] = {
@@ -76,6 +80,17 @@ _CUT = re.compile(r"\b(slice[sd]?|slicing|cut|cuts|cutting|chop\w*|dice[sd]?|dic
 
 TypeSet = tuple[str, ...]
 Predicate = tuple[str, tuple[TypeSet, ...]]
+
+
+@dataclass(frozen=True)
+class Resolution:
+    """What a written target may mean (the judge's alias table or the planner's object list)."""
+
+    written: str
+    types: tuple[str, ...] = ()  # acceptable AI2-THOR types, best first; () when it names nothing known
+    person: bool = False  # the hand-over target
+    substance: bool = False  # water, coffee...: what a container holds
+    part: str = ""  # "lid" when the name is a part (or piece) of the object
 
 
 class Violation(Exception):
@@ -491,3 +506,37 @@ _ACTIONS: dict[str, Callable[..., None]] = {
     "Pour": _pour,
 }
 assert set(_ACTIONS) == set(ATOMIC_ACTIONS)
+
+
+def type_objects(types: Iterable[str]) -> list[ObjectInfo]:
+    """One instance per type with its type's flags (``ithor.type_flags``): a world built from a list.
+
+    A type AI2-THOR does not have (a user's own name) may be picked up, switched, cut and used as a
+    receptacle, but is never closed: a checker must not refuse a step on what it does not know.
+    """
+    origin = (0.0, 0.0, 0.0)
+    out = []
+    for t in dict.fromkeys(types):
+        flags = ithor.type_flags(t)
+        if flags is None:
+            flags = {"pickupable": True, "openable": False, "toggleable": True, "sliceable": True, "receptacle": True}
+        out.append(ObjectInfo(object_id=f"{t}|1", object_type=t, position=origin, size=origin, **flags))
+    return out
+
+
+class PlanChecker:
+    """A plan's steps applied one by one to the symbolic state of the object list it was planned from.
+
+    ``check`` runs a step and keeps its effects when it is ``ok``; a counterfactual step changes
+    nothing, so the caller may try another step in its place. Everything starts off, closed and
+    empty but the types every floor plan starts open (``ithor.OPEN_AT_START``: boxes, laptops).
+    """
+
+    def __init__(self, types: Sequence[str]):
+        listed = list(dict.fromkeys(types))
+        opened = [("open", ((t,),)) for t in listed if t in ithor.OPEN_AT_START]
+        self.world = World(type_objects(listed), opened)
+
+    def check(self, step: PlanStep) -> Outcome:
+        targets = [Resolution(t, person=True) if t == PERSON else Resolution(t, (t,)) for t in step.targets]
+        return self.world.step(step.action, step.text, targets)

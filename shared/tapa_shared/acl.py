@@ -6,7 +6,7 @@ Default deny. Each component authenticates with its own name as user and may:
   token ``tapa/alive/<name>/*``;
 - query only the endpoints it declares it calls (``COMPONENTS[name].calls``);
 - watch every liveliness token, and receive the replies to its own queries;
-- put ``tapa/cancel/*`` if it calls a streaming endpoint, and hear it if it serves one (``cancel.py``).
+- put ``tapa/cancel/*`` if it calls a streaming endpoint, and hear it if it serves anything (``cancel.py``).
 
 So a detector cannot answer ``tapa/plan``, a planner cannot pose as the gateway, and the ``tapa``
 CLI can ask the gateway but not the planner directly.
@@ -63,12 +63,12 @@ def access_control(components: dict[str, Component] = COMPONENTS, upstream: str 
             rules.append({"id": f"call-{c.name}", "permission": "allow", "flows": ["ingress"], "messages": ["query"],
                           "key_exprs": sorted({e.expr() for e in c.calls})})  # fmt: skip
             own.append(f"call-{c.name}")
-        # Cancellation (cancel.py): a caller of long work may call it off, whoever serves long work hears it.
+        # Cancellation (cancel.py): a caller of long work may call it off, every service hears it.
         if any(e.streaming for e in c.calls):
             rules.append({"id": f"cancel-{c.name}", "permission": "allow", "flows": ["ingress"], "messages": ["put"],
                           "key_exprs": [CANCEL_ANY]})  # fmt: skip
             own.append(f"cancel-{c.name}")
-        if any(e.streaming for e in c.serves):
+        if c.serves:
             rules.append({"id": f"hear-{c.name}", "permission": "allow", "flows": ["ingress"],
                           "messages": ["declare_subscriber"], "key_exprs": [CANCEL_ANY]})  # fmt: skip
             rules.append({"id": f"told-{c.name}", "permission": "allow", "flows": ["egress"], "messages": ["put"],

@@ -282,7 +282,7 @@ class Service:
         self._queryables: list[Any] = []
         self._threads: list[threading.Thread] = []
         self._token = None
-        # Requests in progress by id, for ``tapa/cancel/<id>`` (subscribed once a streaming endpoint is served).
+        # Requests in progress by id, for ``tapa/cancel/<id>`` (subscribed with the first endpoint served).
         self.cancels = cancel.Registry()
         self._cancel_sub: Any = None
 
@@ -306,7 +306,7 @@ class Service:
         self._queryables.append(
             self.session.declare_queryable(self.expr(endpoint), lambda q, r=route: self._accept(r, q), complete=True)
         )
-        if endpoint.streaming and self._cancel_sub is None:  # long work: a caller may call it off
+        if self._cancel_sub is None:  # a caller may call its request off, even one still queued here
             self._cancel_sub = self.session.declare_subscriber(keys.CANCEL_ANY, self._on_cancel)
         for n in range(workers):
             t = threading.Thread(target=self._work, args=(route,), name=f"{self.name}:{endpoint.name}:{n}", daemon=True)

@@ -1,8 +1,8 @@
 """Cancellation: one request id that travels with every call a request causes, and a flag each hop checks.
 
 A caller that gives up on a request (an HTTP ``DELETE``, a client gone) puts ``tapa/cancel/<request
-id>`` (``keys.cancel``). Every process that serves a streaming endpoint subscribes to
-``tapa/cancel/*`` and sets the ``Scope`` of each request it runs under that id; the work checks the
+id>`` (``keys.cancel``). Every service subscribes to ``tapa/cancel/*`` and sets the ``Scope`` of each
+request it runs or has queued under that id (a queued one is answered ``cancelled`` unrun); the work checks the
 flag where it can stop (the planner between tokens, ``Client.call`` before each try), and a call in
 flight ends at once (Zenoh's own ``CancellationToken`` on the ``get``: it only ends the caller's
 wait, which is why the key exists at all, to tell the service).

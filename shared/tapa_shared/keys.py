@@ -175,7 +175,7 @@ def alive_parts(key: str) -> tuple[str, str] | None:
 # --- cancellation ----------------------------------------------------------------------
 
 # A put on ``tapa/cancel/<request id>`` stops the work for that request wherever it runs (see
-# ``cancel.py``): the callers of a streaming endpoint put it, the processes serving one subscribe.
+# ``cancel.py``): the callers of a streaming endpoint put it, every service subscribes.
 CANCEL = "tapa/cancel/{request}"
 CANCEL_ANY = "tapa/cancel/*"
 

@@ -10,6 +10,7 @@ with a clear error.
 
 from __future__ import annotations
 
+import contextvars
 import dataclasses
 import logging
 import threading
@@ -270,7 +271,8 @@ class Exploration:
         """Views ``indices``, ``frame_workers`` at once; the first failure cancels the views not started yet."""
         workers = max(1, self.explorer.config.frame_workers)
         with ThreadPoolExecutor(max_workers=workers, thread_name_prefix="view") as pool:
-            futures = [pool.submit(self.view, i) for i in indices]
+            # Each view runs in its request's context: its calls carry the request id and stop once it is cancelled.
+            futures = [pool.submit(contextvars.copy_context().run, self.view, i) for i in indices]
             try:
                 for future in as_completed(futures):
                     self.collect(future.result())

@@ -9,8 +9,10 @@ retries), on a thread so that the event loop never waits on Zenoh.
 
 from __future__ import annotations
 
+import asyncio
 import hmac
 import re
+import threading
 from collections.abc import AsyncIterator, Awaitable, Callable, Iterator
 from pathlib import Path
 from typing import Any
@@ -47,7 +49,8 @@ from tapa_shared.schemas import (
 )
 
 from .config import GatewayConfig
-from .jobs import Job, JobManager
+from .jobs import Job, JobManager, PlanJob
+from .store import OPEN_STATUSES
 
 WEB_DIR = Path(__file__).parent / "web"
 CallNext = Callable[[Request], Awaitable[Response]]
@@ -68,6 +71,8 @@ STATUS_OF_CODE = {
     ErrorCode.BAD_IMAGE: 422,
     ErrorCode.BAD_MODEL: 422,
     ErrorCode.UNKNOWN_ACTION: 422,
+    ErrorCode.CANCELLED: 409,
+    ErrorCode.FINISHED: 409,
     ErrorCode.INTERNAL: 500,
 }
 # Part of the room itself, never a detection target (the simulator's vocabulary leaves it out too).
@@ -82,7 +87,7 @@ _ERROR = {
     "content": {"application/json": {"schema": {"$ref": "#/components/schemas/ErrorReply"}}},
 }
 COMMON_ERRORS: dict[int | str, dict[str, Any]] = {
-    status: _ERROR for status in (400, 401, 404, 413, 415, 422, 500, 502, 503, 504)
+    status: _ERROR for status in (400, 401, 404, 409, 413, 415, 422, 500, 502, 503, 504)
 }
 
 
@@ -91,6 +96,8 @@ class ExploreBody(Message):
     params: ExploreParams = msgspec.field(default_factory=ExploreParams)
 
 
+# An id is one chunk of a key (it travels as tapa/cancel/<id>).
+PLAN_ID = PathParam(..., min_length=1, max_length=64, pattern=r"^[A-Za-z0-9_.\-]+$", description="a plan request's id")
 SCENE = PathParam(..., min_length=1, max_length=64, pattern=r"^[A-Za-z0-9_.\-]+$", description="e.g. FloorPlan201")
 
 
@@ -140,14 +147,49 @@ async def decode_body(request: Request, kind: type, max_bytes: int) -> Any:
     return codec.decode(bytes(data), kind, "json", max_bytes)  # a body without "v" is the current version
 
 
-async def _job_events(job: Job) -> AsyncIterator[dict[str, str]]:
+def _cancel_later(manager: JobManager, job: Job, reason: str) -> None:
+    # A store write (up to its busy timeout): never on the event loop, and nobody waits for it.
+    threading.Thread(target=manager.cancel_quietly, args=(job.id, reason), daemon=True).start()
+
+
+async def _job_events(job: Job, manager: JobManager | None = None) -> AsyncIterator[dict[str, str]]:
+    """The job's events as SSE; with ``manager``, a stream closed before the final event cancels the job
+    (the creator's own stream: nobody else waits for it)."""
     # Async: a client waiting on its stream holds no worker thread (forty such would stall every route).
-    async for event in job.astream():
-        yield {"event": event.__class__.__name__, "data": codec.encode(event, "json").decode()}
+    finished = False
+    try:
+        async for event in job.astream():
+            yield {"event": event.__class__.__name__, "data": codec.encode(event, "json").decode()}
+        finished = True
+    finally:
+        if manager is not None and not finished and not job.done:
+            _cancel_later(manager, job, "its HTTP client closed the event stream")
 
 
-async def _finish(job: Job) -> JSONResponse:
-    return JSONResponse(msgspec.to_builtins(await job.aoutcome()))
+async def _disconnected(request: Request) -> None:
+    """Return once the client has gone (the body is read: what comes next is the disconnect)."""
+    while (await request.receive())["type"] != "http.disconnect":
+        pass
+
+
+async def _finish(job: Job, request: Request, manager: JobManager) -> Response:
+    """The job's outcome; a client that disconnects before it comes cancels the job (it waited for it alone)."""
+    outcome = asyncio.ensure_future(job.aoutcome())
+    gone = asyncio.ensure_future(_disconnected(request))
+    answered = False
+    try:
+        await asyncio.wait({outcome, gone}, return_when=asyncio.FIRST_COMPLETED)
+    finally:
+        answered = outcome.done()
+        left = gone.done() and not gone.cancelled()  # not a server shutting down: the client itself left
+        gone.cancel()
+        if not answered:
+            outcome.cancel()
+            if left and not job.done:
+                _cancel_later(manager, job, "its HTTP client disconnected before the answer")
+    if not answered:
+        return Response(status_code=499)  # nobody is there to read it
+    return JSONResponse(msgspec.to_builtins(outcome.result()))
 
 
 def _plans(manager: JobManager, config: GatewayConfig) -> APIRouter:
@@ -173,7 +215,7 @@ def _plans(manager: JobManager, config: GatewayConfig) -> APIRouter:
             manager.submit, await decode_body(request, GatewayPlanRequest, config.max_request_bytes)
         )
         if stream:
-            return EventSourceResponse(_job_events(job))
+            return EventSourceResponse(_job_events(job, manager))
         if not wait:
             return JSONResponse(
                 {
@@ -183,7 +225,7 @@ def _plans(manager: JobManager, config: GatewayConfig) -> APIRouter:
                 },
                 status_code=202,
             )
-        return await _finish(job)
+        return await _finish(job, request, manager)
 
     def stored_plan(plan_id: str) -> dict[str, Any]:
         row = manager.store.get(plan_id)
@@ -220,6 +262,29 @@ def _plans(manager: JobManager, config: GatewayConfig) -> APIRouter:
 
         return EventSourceResponse(stored())
 
+    def cancel_plan_now(plan_id: str) -> dict[str, Any]:
+        job = manager.get(plan_id)
+        if isinstance(job, PlanJob):
+            manager.cancel(plan_id, "cancelled over HTTP (DELETE /v1/plans/{id})")
+        row = stored_plan(plan_id)
+        if row["status"] == "cancelled":  # now or before: the same answer (DELETE is idempotent)
+            return row
+        state = "still open in no worker of this gateway" if row["status"] in OPEN_STATUSES else "ended"
+        raise TapaError(
+            ErrorCode.FINISHED,
+            f"plan request {plan_id!r} is {row['status']} ({state}): only a queued or running request can be cancelled",
+            {"id": plan_id, "status": row["status"]},
+        )
+
+    @router.delete(
+        "/v1/plans/{plan_id}",
+        responses={200: {"description": "The stored request, now cancelled"}, **COMMON_ERRORS},
+        summary="Cancel a queued or running plan request",
+    )
+    async def cancel_plan(plan_id: str = PLAN_ID):
+        # A store write (up to its busy timeout): off the event loop.
+        return JSONResponse(await run_in_threadpool(cancel_plan_now, plan_id))
+
     @router.get("/v1/history", responses={200: {"description": "Recent plan requests"}, **COMMON_ERRORS})
     async def history(limit: int = Query(20, ge=1, le=1000)):
         return JSONResponse(manager.store.history(limit))
@@ -248,7 +313,7 @@ def _scenes(manager: JobManager, config: GatewayConfig) -> APIRouter:
     async def explore(request: Request, scene: str = SCENE):
         body = await decode_body(request, ExploreBody, config.max_request_bytes)
         explore = ExploreRequest(scene=scene, strategy=body.strategy, params=body.params)
-        return await _finish(await run_in_threadpool(manager.submit, explore))
+        return await _finish(await run_in_threadpool(manager.submit, explore), request, manager)
 
     @router.get(
         "/v1/scenes/{scene}/objects",

@@ -1,9 +1,10 @@
 """Jobs: accepted (recorded), queued, orchestrated explore -> detect -> plan, streamed.
 
-Zenoh and HTTP clients share one ``JobManager``: a job runs on a worker thread whatever
-happens to the client that asked, so a client that disconnects mid-stream still gets its
-plan stored; each client reads only its own job's event list, so streams never mix.
-Every call out of the gateway goes through the manager's one ``Client``.
+Zenoh and HTTP clients share one ``JobManager``: a job runs on a worker thread, and ends with its
+reply, its error or ``cancelled`` (``JobManager.cancel``: an HTTP ``DELETE``, a waiting client
+gone); each client reads only its own job's event list, so streams never mix. Every call out of
+the gateway goes through the manager's one ``Client``, in the job's ``cancel.Scope``: the job id
+travels with every call it causes, and cancelling the job stops them (``tapa_shared.cancel``).
 """
 
 from __future__ import annotations
@@ -19,8 +20,9 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import msgspec
+import zenoh
 
-from tapa_shared import bus, keys, needs
+from tapa_shared import bus, cancel, keys, needs
 from tapa_shared.client import Client
 from tapa_shared.endpoint import Endpoint
 from tapa_shared.errors import ErrorCode, TapaError
@@ -54,8 +56,14 @@ class Job:
     done: bool = False
     wait_s: float | None = None  # how long a reader waits for the final event (None: for ever)
     _cond: threading.Condition = field(default_factory=threading.Condition)
+    # Whoever ends the job (its worker, a cancel) does it under this lock, once.
+    _settle: threading.Lock = field(default_factory=threading.Lock)
+    scope: cancel.Scope = field(init=False)
     # Readers on an event loop (HTTP waits, SSE) wait on a future, not on a thread of their own.
     _async_waiters: list[tuple[asyncio.AbstractEventLoop, asyncio.Future]] = field(default_factory=list)
+
+    def __post_init__(self) -> None:
+        self.scope = cancel.Scope(self.id)
 
     def push(self, event: Event, final: bool = False) -> None:
         with self._cond:
@@ -136,6 +144,11 @@ class Job:
         """End the job with its error (recorded where the job is)."""
         self.push(ErrorReply(code=str(exc.code), message=exc.message, details=exc.details), final=True)
 
+    def cancelled(self, store: Store, reason: str) -> bool:
+        """End the job ``cancelled`` (recorded where the job is); False if it had ended already."""
+        self.push(ErrorReply(code=str(ErrorCode.CANCELLED), message=reason, details={"request_id": self.id}), True)
+        return True
+
     def run(self, jobs: JobManager) -> GatewayPlanReply | ExploreReply:
         """Do the work (on a worker thread); the reply becomes the job's final event."""
         raise NotImplementedError(f"{type(self).__name__} does not say how it runs")
@@ -169,6 +182,13 @@ class PlanJob(Job):
         except TapaError as unrecorded:  # the database is what failed: the client still gets its answer
             log.error("job %s: could not record its failure (%s): %s", self.id, exc, unrecorded.message)
         super().failed(store, exc)
+
+    def cancelled(self, store: Store, reason: str) -> bool:
+        # The store decides: a request whose end ("done") was written first is not cancelled. A database
+        # that fails raises: nothing is cancelled that the record would not say.
+        if not store.update(self.id, status="cancelled", error_code=str(ErrorCode.CANCELLED), error_message=reason):
+            return False
+        return super().cancelled(store, reason)
 
     def run(self, jobs: JobManager) -> GatewayPlanReply:
         req = self.request
@@ -300,15 +320,56 @@ class JobManager:
         bus.drain(self._queue, self._stop, self._run)
 
     def _run(self, job: Job) -> None:
+        if job.done:  # cancelled while it waited in the queue
+            return
         try:
-            job.push(job.run(self), final=True)
+            with cancel.entered(job.scope):
+                reply: GatewayPlanReply | ExploreReply | TapaError = job.run(self)
         except TapaError as exc:
-            job.failed(self.store, exc)
+            reply = exc
         except Exception as exc:  # never lose a job to a bug: record it as failed
             log.exception("job %s failed", job.id)
-            job.failed(self.store, TapaError(ErrorCode.INTERNAL, f"{type(exc).__name__}: {exc}"))
+            reply = TapaError(ErrorCode.INTERNAL, f"{type(exc).__name__}: {exc}")
+        try:
+            with job._settle:
+                if job.done:  # a cancel ended it first: its end stands
+                    return
+                if isinstance(reply, TapaError):
+                    job.failed(self.store, reply)
+                else:
+                    job.push(reply, final=True)
         finally:
             self._forget_old()
+
+    # --- cancelling ------------------------------------------------------------------
+
+    def cancel(self, job_id: str, reason: str) -> bool:
+        """Cancel a queued or running job: its final event and record say ``cancelled`` (``reason`` as the
+        message), its call in flight ends now and the services working for it are told to stop.
+
+        False when there is nothing to cancel: no such job in memory, or it has ended (its record says
+        how). ``unavailable`` when the store cannot record the cancellation (then nothing is cancelled).
+        """
+        job = self.get(job_id)
+        if job is None:
+            return False
+        with job._settle:
+            if job.done or not job.cancelled(self.store, reason):
+                return False
+        log.info("job %s cancelled: %s", job.id, reason)
+        job.scope.cancel(reason)  # the worker's call in flight ends, the next one is refused
+        try:
+            self.client.cancel(job.id)  # tapa/cancel/<id>: the explorer and the planner stop working for it
+        except (zenoh.ZError, TapaError) as exc:  # the local part is done; the services' deadlines bound the rest
+            log.warning("job %s: could not tell the services to stop: %s", job.id, exc)
+        return True
+
+    def cancel_quietly(self, job_id: str, reason: str) -> None:
+        """``cancel`` for a client that went away: there is nobody to tell if it fails, so it is logged."""
+        try:
+            self.cancel(job_id, reason)
+        except TapaError as exc:
+            log.error("job %s: could not cancel it (%s): %s", job_id, reason, exc.message)
 
     def _forget_old(self) -> None:
         # Recent jobs stay in memory for late stream readers; the store keeps every job for good.

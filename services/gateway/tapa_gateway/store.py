@@ -22,7 +22,7 @@ CREATE TABLE IF NOT EXISTS plan_requests (
     id TEXT PRIMARY KEY,
     created_at REAL NOT NULL,
     updated_at REAL NOT NULL,
-    status TEXT NOT NULL,            -- accepted | running | done | failed | interrupted
+    status TEXT NOT NULL,            -- accepted | running | done | failed | cancelled | interrupted
     instruction TEXT NOT NULL,
     scene TEXT,
     request TEXT NOT NULL,           -- the request as JSON
@@ -128,12 +128,18 @@ class Store:
                 (request_id, now, now, instruction, scene, json.dumps(request)),
             )
 
-    def update(self, request_id: str, **fields: Any) -> None:
+    def update(self, request_id: str, **fields: Any) -> bool:
+        """Set ``fields`` of a request; a new ``status`` only while it is open (a cancelled or finished
+        request keeps its end). False when nothing changed: no such request, or it had ended."""
         encoded = {k: json.dumps(v) if isinstance(v, dict | list) else v for k, v in fields.items()}
         encoded["updated_at"] = time.time()
         assignments = ", ".join(f"{k}=?" for k in encoded)
+        only_open = f" AND status IN {OPEN_STATUSES!r}" if "status" in fields else ""
         with self._lock:
-            self._db.execute(f"UPDATE plan_requests SET {assignments} WHERE id=?", (*encoded.values(), request_id))
+            cur = self._db.execute(
+                f"UPDATE plan_requests SET {assignments} WHERE id=?{only_open}", (*encoded.values(), request_id)
+            )
+            return cur.rowcount > 0
 
     def get(self, request_id: str) -> dict[str, Any] | None:
         with self._lock:

@@ -1,12 +1,15 @@
 """The gateway's Zenoh endpoints: ``tapa/plan``, ``tapa/explore``, ``tapa/scenes/<scene>/objects``.
 
 Replies come in the encoding of the query (msgpack or JSON), so a generic Zenoh tool can
-send JSON; ``tapa_shared.bus.Service`` does the decoding, validation and error replies.
+send JSON; ``tapa_shared.bus.Service`` does the decoding, validation and error replies. A client that
+attaches a request id to its query and puts ``tapa/cancel/<that id>`` cancels the job it asked for.
 """
 
 from __future__ import annotations
 
-from tapa_shared import keys
+import threading
+
+from tapa_shared import cancel, keys
 from tapa_shared.bus import Emit, Service
 from tapa_shared.schemas import (
     ExploreReply,
@@ -25,10 +28,25 @@ from .jobs import JobManager
 def serve(service: Service, manager: JobManager, config: GatewayConfig) -> None:
     def relay(request: GatewayPlanRequest | ExploreRequest, emit: Emit) -> GatewayPlanReply | ExploreReply:
         job = manager.submit(request)
-        for event in job.stream():
-            if isinstance(event, Progress):
-                emit(event)
-        return job.outcome()
+        # A client that put tapa/cancel/<the id it attached> cancels its job (off Zenoh's thread: a store write).
+        scope = cancel.current()
+        forget = (
+            scope.on_cancel(
+                lambda: threading.Thread(
+                    target=manager.cancel_quietly, args=(job.id, "its Zenoh client cancelled it"), daemon=True
+                ).start()
+            )
+            if scope is not None and scope.request_id is not None
+            else None
+        )
+        try:
+            for event in job.stream():
+                if isinstance(event, Progress):
+                    emit(event)
+            return job.outcome()
+        finally:
+            if forget is not None:
+                forget()
 
     def scene_objects(request: SceneObjectsRequest, scene: str) -> SceneObjectsReply:
         return manager.scene_objects(scene).reply()

@@ -1,0 +1,229 @@
+"""Cancellation through the real gateway (#16.3): ``DELETE /v1/plans/{id}``, waiting clients that go away,
+and a Zenoh client's ``tapa/cancel/<id>``. Real processes on a real router; the stack's only detector is
+this test's own replica, which counts the frames it is sent, so a test can see the explorer stop.
+"""
+
+from __future__ import annotations
+
+import json
+import threading
+import time
+from collections.abc import Iterator
+
+import httpx
+import pytest
+
+from tapa_shared import bus, cancel, keys
+from tapa_shared.client import Client
+from tapa_shared.config import BusConfig
+from tapa_shared.errors import ErrorCode, TapaError
+from tapa_shared.schemas import DetectReply, DetectRequest, GatewayPlanRequest, PlanOptions
+from tapatest import Stack, wait_until
+
+LIVING = ["Sofa", "Television", "RemoteControl", "TVStand", "FloorLamp", "CoffeeTable"]
+# A plan that decodes for tens of seconds: free text at a high temperature, 2,048 tokens.
+LONG = {"grammar": False, "temperature": 2.0, "max_tokens": 2048, "needs": False, "verify": False}
+QUICK = {"max_tokens": 24}
+
+
+class Counter:
+    """A detector replica that answers every frame with nothing after 0.2 s, and counts them."""
+
+    def __init__(self, endpoint: str):
+        self.frames = 0
+        self.ids: set[str | None] = set()
+        self.service = bus.Service("detector", BusConfig(connect=[endpoint], connect_timeout_s=10), "counter")
+        self.service.serve(keys.DETECTOR_DETECT, self.detect)
+        self.service.announce()
+
+    def detect(self, request: DetectRequest) -> DetectReply:
+        self.frames += 1
+        self.ids.add(cancel.current().request_id)
+        time.sleep(0.2)
+        return DetectReply(frame_id=request.frame_id, replica="counter", backend="counter", detections=[])
+
+    def settled(self, quiet_s: float = 1.5, timeout: float = 10.0) -> int:
+        """The frame count once no frame came for ``quiet_s``."""
+        deadline = time.monotonic() + timeout
+        last, since = self.frames, time.monotonic()
+        while time.monotonic() < deadline:
+            time.sleep(0.1)
+            if self.frames != last:
+                last, since = self.frames, time.monotonic()
+            elif time.monotonic() - since >= quiet_s:
+                return last
+        raise AssertionError(f"frames still coming after {timeout} s ({self.frames})")
+
+
+@pytest.fixture(scope="module")
+def cancel_stack(tmp_path_factory) -> Iterator[tuple[Stack, Counter]]:
+    s = Stack(tmp_path_factory.mktemp("cancel-stack"), detectors=0)
+    s.start_all(lambda: bus.open_session(BusConfig(connect=[s.endpoint], connect_timeout_s=30), "cancel"))
+    counter = Counter(s.endpoint)
+    yield s, counter
+    counter.service.close()
+    s.stop()
+
+
+@pytest.fixture
+def http(cancel_stack) -> Iterator[httpx.Client]:
+    with httpx.Client(base_url=cancel_stack[0].url, timeout=120) as c:
+        yield c
+
+
+def _start(http: httpx.Client, **body) -> str:
+    reply = http.post("/v1/plans", params={"wait": "false"}, json=body)
+    assert reply.status_code == 202, reply.text
+    return reply.json()["id"]
+
+
+def _status(http: httpx.Client, plan_id: str) -> str:
+    return http.get(f"/v1/plans/{plan_id}").json()["status"]
+
+
+def _final_event(http: httpx.Client, plan_id: str) -> tuple[str, dict]:
+    event, data = "", {}
+    with http.stream("GET", f"/v1/plans/{plan_id}/events") as stream:
+        for line in stream.iter_lines():
+            if line.startswith("event:"):
+                event = line.split(":", 1)[1].strip()
+            elif line.startswith("data:"):
+                data = json.loads(line.split(":", 1)[1])
+    return event, data
+
+
+def _newest(http: httpx.Client, instruction: str) -> dict | None:
+    return next(
+        (r for r in http.get("/v1/history", params={"limit": 50}).json() if r["instruction"] == instruction), None
+    )
+
+
+def test_delete_cancels_a_running_plan_at_once_and_the_planner_is_free_for_the_next(cancel_stack, http):
+    stack, _ = cancel_stack
+    plan_id = _start(http, instruction="I want to watch TV", objects=LIVING, options=LONG)
+    # The gateway writes the object list just before it asks the planner.
+    assert wait_until(lambda: http.get(f"/v1/plans/{plan_id}").json()["objects"], 30)
+    time.sleep(1.0)  # decoding
+    assert _status(http, plan_id) == "running"
+    started = time.monotonic()
+    reply = http.delete(f"/v1/plans/{plan_id}")
+    assert reply.status_code == 200, reply.text
+    assert reply.json()["status"] == "cancelled" and reply.json()["error_code"] == "cancelled"
+    event, data = _final_event(http, plan_id)
+    assert time.monotonic() - started < 3
+    assert event == "ErrorReply" and data["code"] == "cancelled"
+    # The planner stopped decoding (it says so), so the next plan does not wait behind 2,048 tokens.
+    assert wait_until(lambda: f"request {plan_id} was cancelled" in stack.procs.log("planner"), 5), stack.procs.log(
+        "planner"
+    )[-2000:]
+    t0 = time.monotonic()
+    quick = http.post("/v1/plans", json={"instruction": "Turn on the lamp", "objects": LIVING, "options": QUICK})
+    assert quick.status_code == 200, quick.text
+    assert time.monotonic() - t0 < 15
+    # Idempotent: the same answer again; the record keeps its state.
+    again = http.delete(f"/v1/plans/{plan_id}")
+    assert again.status_code == 200 and again.json()["status"] == "cancelled"
+    assert _status(http, plan_id) == "cancelled"
+
+
+def test_delete_of_a_finished_unknown_or_malformed_id(cancel_stack, http):
+    done = http.post("/v1/plans", json={"instruction": "Turn off the TV", "objects": LIVING, "options": QUICK})
+    assert done.status_code == 200, done.text
+    finished = http.delete(f"/v1/plans/{done.json()['request_id']}")
+    assert finished.status_code == 409
+    body = finished.json()
+    assert body["code"] == "finished" and body["details"]["status"] == "done" and "only a queued" in body["message"]
+    assert _status(http, done.json()["request_id"]) == "done", "a finished request keeps its state"
+    unknown = http.delete("/v1/plans/0123456789abcdef")
+    assert unknown.status_code == 404 and unknown.json()["code"] == "not_found"
+    for bad in ("bad id!", "x" * 65, "a*b"):
+        reply = http.delete(f"/v1/plans/{bad}")
+        assert reply.status_code == 422, (bad, reply.text)
+        assert reply.json()["code"] == "invalid" and reply.json()["details"]["field"] == "plan_id"
+
+
+def test_cancelling_an_exploration_stops_the_detector_frames(cancel_stack, http):
+    stack, counter = cancel_stack
+    plan_id = _start(http, instruction="Make coffee", scene="FloorPlan1", params={"grid": 0.5, "rotation": 30})
+    assert wait_until(lambda: counter.frames >= 4, 60), stack.procs.log("explorer")[-2000:]
+    reply = http.delete(f"/v1/plans/{plan_id}")
+    assert reply.status_code == 200 and reply.json()["status"] == "cancelled", reply.text
+    stopped = counter.settled()
+    assert plan_id in counter.ids, "the job's id travelled gateway -> explorer -> detector"
+    assert wait_until(lambda: f"request {plan_id} was cancelled" in stack.procs.log("explorer"), 5)
+    time.sleep(1.0)
+    assert counter.frames == stopped, "no frame after the exploration was cancelled"
+    assert stopped < 60, f"{stopped} frames: the exploration ran on"
+    assert http.get("/v1/scenes/FloorPlan1/objects").status_code == 404, "a cancelled exploration stores nothing"
+
+
+def test_a_waiting_http_client_that_disconnects_cancels_its_exploration(cancel_stack):
+    stack, counter = cancel_stack
+    before = counter.frames
+    with httpx.Client(base_url=stack.url, timeout=httpx.Timeout(120, read=3)) as c, pytest.raises(httpx.ReadTimeout):
+        c.post("/v1/scenes/FloorPlan2/explore", json={"params": {"grid": 0.5, "rotation": 30}})
+    assert counter.frames > before, "the exploration had started"
+    stopped = counter.settled()
+    assert wait_until(lambda: stack.procs.log("explorer").count("was cancelled") >= 1, 5)
+    time.sleep(1.0)
+    assert counter.frames == stopped and stopped - before < 60
+    assert "Traceback" not in stack.procs.log("gateway"), stack.procs.log("gateway")[-3000:]
+
+
+@pytest.mark.parametrize("how", ["wait", "stream"])
+def test_a_waiting_or_streaming_creator_that_disconnects_cancels_its_plan(cancel_stack, http, how):
+    stack, _ = cancel_stack
+    instruction = f"Watch TV ({how})"
+    body = {"instruction": instruction, "objects": LIVING, "options": LONG}
+    with httpx.Client(base_url=stack.url, timeout=httpx.Timeout(120, read=2)) as c:
+        if how == "wait":
+            with pytest.raises(httpx.ReadTimeout):
+                c.post("/v1/plans", json=body)
+        else:
+            with c.stream("POST", "/v1/plans", params={"stream": "true"}, json=body) as stream:
+                for line in stream.iter_lines():
+                    if "planning" in line:
+                        break  # then close the stream
+    assert wait_until(lambda: (_newest(http, instruction) or {}).get("status") == "cancelled", 10), _newest(
+        http, instruction
+    )
+    row = _newest(http, instruction)
+    assert "disconnected" in row["error_message"] or "closed" in row["error_message"]
+    assert "Traceback" not in stack.procs.log("gateway"), stack.procs.log("gateway")[-3000:]
+
+
+def test_a_detached_plan_is_not_cancelled_when_its_event_reader_leaves(cancel_stack, http):
+    plan_id = _start(http, instruction="Turn on the TV", objects=LIVING, options=QUICK)
+    with http.stream("GET", f"/v1/plans/{plan_id}/events") as stream:
+        next(stream.iter_lines())
+    assert wait_until(lambda: _status(http, plan_id) == "done", 60), _status(http, plan_id)
+
+
+def test_a_zenoh_client_cancels_its_plan_with_the_id_it_attached(cancel_stack):
+    stack, _ = cancel_stack
+    session = bus.open_session(BusConfig(connect=[stack.endpoint], connect_timeout_s=10), "cancel-client")
+    client = Client(session, "tapa")
+    outcome: list = []
+
+    def ask() -> None:
+        request = GatewayPlanRequest(instruction="Watch TV over Zenoh", objects=LIVING, options=PlanOptions(**LONG))
+        with cancel.entered(cancel.Scope("cli-request-1")):
+            try:
+                outcome.append(client.call(keys.GATEWAY_PLAN, request, on_progress=lambda p: outcome.append(p)))
+            except TapaError as exc:
+                outcome.append(exc)
+
+    thread = threading.Thread(target=ask)
+    try:
+        thread.start()
+        assert wait_until(lambda: any(getattr(p, "stage", "") == "planning" for p in outcome), 30)
+        started = time.monotonic()
+        client.cancel("cli-request-1")
+        thread.join(10)
+        assert time.monotonic() - started < 5
+        assert isinstance(outcome[-1], TapaError) and outcome[-1].code == ErrorCode.CANCELLED, outcome[-1]
+        with httpx.Client(base_url=stack.url, timeout=30) as http:
+            assert wait_until(lambda: (_newest(http, "Watch TV over Zenoh") or {}).get("status") == "cancelled", 5)
+    finally:
+        client.close()
+        session.close()

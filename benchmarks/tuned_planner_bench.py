@@ -1,12 +1,17 @@
-"""TaPA-Bench on the validation tasks: the untuned vs the tuned default planner model.
+"""TaPA-Bench on the validation and test tasks: the untuned vs the tuned planner, steps checked or not.
 
 Starts its own router, simulator and planner (and, for explored lists, explorer and detector)
 as real processes on a free loopback port, then runs ``tapa-eval run`` for each configuration:
 model (untuned: SmolLM2 with the planner's few-shot prompt; tuned: SmolLM2 + the shipped LoRA
-adapter, no few-shot) x grammar on/off x object list (ground truth; block-wise exploration with
-``--explore``). Prints a table and writes benchmarks/results/tuned_planner.json.
+adapter, no few-shot) x verified decoding on/off (off: the planner runs with
+``verify_resamples = 0``, which keeps every decoded step: the unverified plan) x grammar on/off x
+object list (ground truth; block-wise exploration with ``--explore``) x task split (validation,
+and the test split that is never used for training or choosing a recipe). Besides the judge's
+summary, each row has the success on compound tasks (tag ``compound``) and the median seconds
+per plan. Prints a table and writes benchmarks/results/tuned_planner.json.
 
-    .venv/bin/python benchmarks/tuned_planner_bench.py [--explore] [--limit N] [--models tuned] [--out FILE]
+    .venv/bin/python benchmarks/tuned_planner_bench.py [--explore] [--limit N] [--models tuned]
+        [--splits validation,test] [--verify on,off] [--grammar on,off] [--out FILE]
 """
 
 from __future__ import annotations
@@ -23,7 +28,7 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 BIN = Path(sys.executable).parent
-TASKS = ROOT / "eval/tasks/validation.jsonl"
+SPLITS = {"validation": ROOT / "eval/tasks/validation.jsonl", "test": ROOT / "eval/tasks/test.jsonl"}
 # The planner's shipped models: the base model gets two few-shot examples, the tuned one none (its default).
 MODELS = {"untuned": {"TAPA_PLANNER_MODEL": "smollm2-135m"}, "tuned": {"TAPA_PLANNER_MODEL": "tapa-smollm2-135m"}}
 
@@ -63,15 +68,34 @@ def wait_alive(endpoint: str, services: list[str], timeout: float = 180.0) -> No
         session.close()
 
 
-def run_eval(env: dict, objects: str, grammar: bool, out: Path, limit: int | None) -> dict:
-    args = [str(BIN / "tapa-eval"), "run", "--tasks", str(TASKS), "--objects", objects, "--planner", "bus",
+def run_eval(env: dict, tasks: Path, objects: str, grammar: bool, out: Path, limit: int | None) -> dict:
+    args = [str(BIN / "tapa-eval"), "run", "--tasks", str(tasks), "--objects", objects, "--planner", "bus",
             "--grammar" if grammar else "--no-grammar", "--out", str(out), "--json"]  # fmt: skip
     if limit:
         args += ["--limit", str(limit)]
     done = subprocess.run(args, env=env, capture_output=True, text=True, timeout=3600)
     if done.returncode != 0:
         raise RuntimeError(f"tapa-eval failed: {done.stderr[-2000:]}")
-    return json.loads(done.stdout)
+    summary = json.loads(done.stdout)
+    summary["extra"] = extra_columns(tasks, out / "results.json")
+    return summary
+
+
+def extra_columns(tasks: Path, results: Path) -> dict:
+    """Success on the compound tasks (their ``tags``) and the median plan time, from the run's results."""
+    tags = {}
+    for line in tasks.read_text().splitlines():
+        if line.strip() and not line.lstrip().startswith("#"):
+            task = json.loads(line)
+            tags[task["id"]] = task.get("tags", [])
+    res = json.loads(results.read_text())
+    compound = [v["success"] for v in res["tasks"] if "compound" in tags.get(v["id"], []) and not v.get("infeasible")]
+    plan_s = sorted(t["plan"] for t in res["timings"]["per_task"].values())
+    return {
+        "compound_n": len(compound),
+        "compound_success_rate": round(sum(compound) / len(compound), 6) if compound else None,
+        "plan_p50_s": plan_s[len(plan_s) // 2] if plan_s else None,
+    }
 
 
 ROOMS = ("Kitchen", "LivingRoom", "Bedroom", "Bathroom")
@@ -80,9 +104,13 @@ ROOMS = ("Kitchen", "LivingRoom", "Bedroom", "Bathroom")
 def row(label: str, s: dict) -> str:
     """One Table-1 style line: success per room type (%), room average, hallucination and counterfactual shares."""
     rooms = " ".join(f"{100 * s['per_room'].get(r, {}).get('success_rate', 0.0):6.2f}" for r in ROOMS)
+    extra = s.get("extra", {})
+    compound = extra.get("compound_success_rate")
     return (
-        f"{label:<40} {rooms}  avg {100 * s['room_avg_success_rate']:6.2f}  "
-        f"halluc {100 * s['hallucination_rate']:5.1f}  counterf {100 * s['counterfactual_rate']:5.1f}"
+        f"{label:<58} {rooms}  avg {100 * s['room_avg_success_rate']:6.2f}  "
+        f"halluc {100 * s['hallucination_rate']:5.1f}  counterf {100 * s['counterfactual_rate']:5.1f}  "
+        f"compound {'  –  ' if compound is None else f'{100 * compound:5.1f}'}  "
+        f"p50 {extra.get('plan_p50_s') or 0:5.2f} s"
     )
 
 
@@ -91,6 +119,9 @@ def main() -> None:
     ap.add_argument("--explore", action="store_true", help="also the block-wise explored object lists")
     ap.add_argument("--limit", type=int, default=None, help="only the first N tasks")
     ap.add_argument("--models", default="untuned,tuned")
+    ap.add_argument("--splits", default="validation,test", help="task files: validation, test")
+    ap.add_argument("--verify", default="on,off", help="verified decoding: on, off (verify_resamples = 0)")
+    ap.add_argument("--grammar", default="on,off")
     ap.add_argument("--out", type=Path, default=ROOT / "benchmarks" / "results" / "tuned_planner.json")
     args = ap.parse_args()
     work = ROOT / "artifacts" / "bench" / "tuned_planner"
@@ -103,25 +134,34 @@ def main() -> None:
     if args.explore:
         base.append(start("explorer", [str(BIN / "tapa-explorer"), "serve"], env, work))
         base.append(start("detector", [str(BIN / "tapa-detector"), "serve", "--id", "det1"], env, work))
-    print(f"{'configuration':<40} {'  '.join(r[:6] for r in ROOMS)}", flush=True)
-    configs = [("truth", True), ("truth", False)]
-    if args.explore:
-        configs += [("explore:blockwise", True), ("explore:blockwise", False)]
+    print(f"{'configuration':<58} {'  '.join(r[:6] for r in ROOMS)}", flush=True)
+    grammars = [g == "on" for g in args.grammar.split(",")]
+    lists = ["truth", *(["explore:blockwise"] if args.explore else [])]
+    configs = [(objects, grammar) for objects in lists for grammar in grammars]
     results: dict[str, dict] = {}
     try:
         for model in args.models.split(","):
-            planner = start(f"planner-{model}", [str(BIN / "tapa-planner"), "serve"], {**env, **MODELS[model]}, work)
-            try:
-                wait_alive(endpoint, ["sim", "planner", *(["explorer", "detector"] if args.explore else [])])
-                for objects, grammar in configs:
-                    label = f"{model} | {objects} | grammar {'on' if grammar else 'off'}"
-                    started = time.perf_counter()
-                    summary = run_eval(env, objects, grammar, work / label.replace(" | ", "_").replace(" ", ""),
-                                       args.limit)  # fmt: skip
-                    results[label] = {"summary": summary, "seconds": round(time.perf_counter() - started, 1)}
-                    print(row(label, summary["summary"]), flush=True)
-            finally:
-                stop(planner)
+            for verify in args.verify.split(","):
+                planner_env = {
+                    **env,
+                    **MODELS[model],
+                    **({"TAPA_PLANNER_VERIFY_RESAMPLES": "0"} if verify == "off" else {}),
+                }
+                planner = start(f"planner-{model}", [str(BIN / "tapa-planner"), "serve"], planner_env, work)
+                try:
+                    wait_alive(endpoint, ["sim", "planner", *(["explorer", "detector"] if args.explore else [])])
+                    for split in args.splits.split(","):
+                        for objects, grammar in configs:
+                            on = "on" if grammar else "off"
+                            label = f"{model} | verify {verify} | {split} | {objects} | grammar {on}"
+                            started = time.perf_counter()
+                            out_dir = work / label.replace(" | ", "_").replace(" ", "")
+                            summary = run_eval(env, SPLITS[split], objects, grammar, out_dir, args.limit)
+                            results[label] = {"summary": summary, "seconds": round(time.perf_counter() - started, 1)}
+                            summary["summary"]["extra"] = summary.pop("extra")
+                            print(row(label, summary["summary"]), flush=True)
+                finally:
+                    stop(planner)
     finally:
         for proc in reversed(base):
             stop(proc)

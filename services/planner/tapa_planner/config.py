@@ -49,6 +49,12 @@ class PlannerConfig(ServiceConfig):
     # (a tuned model is trained without examples), else 2.
     few_shot: int | None = None
 
+    # The list as the prompt shows it (tapa_planner.relevance): "given" keeps the request's order,
+    # "relevance" puts what the instruction names or acts on first; max_listed > 0 shows only that many,
+    # never dropping a needed object. The grammar and the step checker always take the whole list.
+    list_order: str = "given"
+    max_listed: int = 0
+
     # Grammar: at most this many free words per step (keeps decoding bounded).
     max_words: int = 12
     grammar_cache: int = 64

@@ -32,6 +32,7 @@ from .grammar import compile_grammar, plan_grammar
 from .greedy import GreedyDecoder, GreedyGrammar
 from .models import UNTUNED_FEW_SHOT, LoadedModel, load_model
 from .prompt import BUILTIN_EXAMPLES, PromptBuilder, Segment, load_examples
+from .relevance import check_order, prompt_objects
 
 log = logging.getLogger("tapa.planner")
 
@@ -116,6 +117,7 @@ class Planner:
         if shots is None:
             shots = 0 if self.model.lora_path else UNTUNED_FEW_SHOT
         self.prompt = PromptBuilder(cfg.prompt, examples[: max(shots, 0)], self.model.chat_template, bos, eos)
+        check_order(cfg.list_order)
         self._vocab = self.llm._model.vocab  # no public accessor; needed to check grammars and end tokens
         self._lock = threading.Lock()
         self._grammar = functools.lru_cache(maxsize=cfg.grammar_cache)(self._build_grammar)
@@ -237,10 +239,14 @@ class Planner:
             cannot=assessment.cannot,
         )
 
+    def _shown(self, checked: _Checked) -> list[str]:
+        """The objects the prompt lists (ordered and trimmed as configured; all of them by default)."""
+        return prompt_objects(checked.instruction, checked.objects, self.cfg.list_order, self.cfg.max_listed)
+
     def _prompt_tokens(self, checked: _Checked, options: PlanOptions) -> list[int]:
         """The whole prompt; ``invalid`` when it and ``max_tokens`` do not fit the context."""
         tokens = self.prefix_tokens + self._tokens(
-            self.prompt.build(checked.instruction, checked.objects).request, first=not self.prefix_tokens
+            self.prompt.build(checked.instruction, self._shown(checked)).request, first=not self.prefix_tokens
         )
         n_ctx = self.llm.n_ctx()
         if len(tokens) + options.max_tokens > n_ctx:

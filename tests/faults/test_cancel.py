@@ -6,6 +6,9 @@ this test's own replica, which counts the frames it is sent, so a test can see t
 from __future__ import annotations
 
 import json
+import signal
+import socket
+import subprocess
 import threading
 import time
 from collections.abc import Iterator
@@ -18,7 +21,7 @@ from tapa_shared.client import Client
 from tapa_shared.config import BusConfig
 from tapa_shared.errors import ErrorCode, TapaError
 from tapa_shared.schemas import DetectReply, DetectRequest, GatewayPlanRequest, PlanOptions
-from tapatest import Stack, wait_until
+from tapatest import VENV_BIN, Stack, wait_until
 
 LIVING = ["Sofa", "Television", "RemoteControl", "TVStand", "FloorLamp", "CoffeeTable"]
 # A plan that decodes for tens of seconds: free text at a high temperature, 2,048 tokens.
@@ -157,12 +160,20 @@ def test_cancelling_an_exploration_stops_the_detector_frames(cancel_stack, http)
     assert http.get("/v1/scenes/FloorPlan1/objects").status_code == 404, "a cancelled exploration stores nothing"
 
 
+def _post_then_leave(stack: Stack, path: str, body: dict, started) -> None:
+    """POST ``body`` on a raw socket, and close it once ``started()`` says the work is under way."""
+    data = json.dumps(body).encode()
+    head = f"POST {path} HTTP/1.1\r\nHost: x\r\nContent-Type: application/json\r\nContent-Length: {len(data)}\r\n\r\n"
+    with socket.create_connection(("127.0.0.1", stack.http_port), timeout=10) as sock:
+        sock.sendall(head.encode() + data)
+        assert wait_until(started, 60), "the work never started"
+
+
 def test_a_waiting_http_client_that_disconnects_cancels_its_exploration(cancel_stack):
     stack, counter = cancel_stack
     before = counter.frames
-    with httpx.Client(base_url=stack.url, timeout=httpx.Timeout(120, read=3)) as c, pytest.raises(httpx.ReadTimeout):
-        c.post("/v1/scenes/FloorPlan2/explore", json={"params": {"grid": 0.5, "rotation": 30}})
-    assert counter.frames > before, "the exploration had started"
+    body = {"params": {"grid": 0.5, "rotation": 30}}
+    _post_then_leave(stack, "/v1/scenes/FloorPlan2/explore", body, lambda: counter.frames >= before + 4)
     stopped = counter.settled()
     assert wait_until(lambda: stack.procs.log("explorer").count("was cancelled") >= 1, 5)
     time.sleep(1.0)
@@ -175,15 +186,8 @@ def test_a_waiting_or_streaming_creator_that_disconnects_cancels_its_plan(cancel
     stack, _ = cancel_stack
     instruction = f"Watch TV ({how})"
     body = {"instruction": instruction, "objects": LIVING, "options": LONG}
-    with httpx.Client(base_url=stack.url, timeout=httpx.Timeout(120, read=2)) as c:
-        if how == "wait":
-            with pytest.raises(httpx.ReadTimeout):
-                c.post("/v1/plans", json=body)
-        else:
-            with c.stream("POST", "/v1/plans", params={"stream": "true"}, json=body) as stream:
-                for line in stream.iter_lines():
-                    if "planning" in line:
-                        break  # then close the stream
+    path = "/v1/plans" if how == "wait" else "/v1/plans?stream=true"
+    _post_then_leave(stack, path, body, lambda: bool((_newest(http, instruction) or {}).get("objects")))
     assert wait_until(lambda: (_newest(http, instruction) or {}).get("status") == "cancelled", 10), _newest(
         http, instruction
     )
@@ -227,3 +231,22 @@ def test_a_zenoh_client_cancels_its_plan_with_the_id_it_attached(cancel_stack):
     finally:
         client.close()
         session.close()
+
+
+def test_the_tapa_cli_interrupted_cancels_its_exploration(cancel_stack):
+    stack, counter = cancel_stack
+    before = counter.frames
+    args = [str(VENV_BIN / "tapa"), "plan", "Make tea", "--scene", "FloorPlan3", "--grid", "0.5", "--rotation", "30"]
+    proc = subprocess.Popen(args, env=stack.env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, start_new_session=True)
+    try:
+        assert wait_until(lambda: counter.frames >= before + 4, 60), proc.poll()
+        proc.send_signal(signal.SIGINT)
+        _, err = proc.communicate(timeout=10)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 130 and b"cancelled" in err, err
+    stopped = counter.settled()
+    with httpx.Client(base_url=stack.url, timeout=30) as http:
+        assert wait_until(lambda: (_newest(http, "Make tea") or {}).get("status") == "cancelled", 5)
+    assert counter.frames == stopped and stopped - before < 60

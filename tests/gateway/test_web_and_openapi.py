@@ -34,6 +34,7 @@ def test_openapi_schema_is_valid(stack):
         "/v1/scenes/{scene}/objects",
         "/healthz",
     } <= set(schema["paths"])
+    assert "delete" in schema["paths"]["/v1/plans/{plan_id}"], "DELETE cancels a plan request"
 
 
 @pytest.mark.skipif(not shutil.which(CHROMIUM), reason="make test installs Debian's chromium")
@@ -104,3 +105,26 @@ def test_web_page_asks_for_the_api_token_and_sends_it(stack, tmp_path):
             browser.close()
     finally:
         stack.procs.stop("guarded-web")
+
+
+@pytest.mark.skipif(not shutil.which(CHROMIUM), reason="make test installs Debian's chromium")
+def test_web_page_cancels_the_running_plan(stack):
+    """The Cancel button sends DELETE; the page shows the stream's 'cancelled' end and no plan."""
+    from playwright.sync_api import expect, sync_playwright
+
+    with sync_playwright() as p:
+        browser = p.chromium.launch(executable_path=CHROMIUM, args=BROWSER_ARGS)
+        page = browser.new_page()
+        page.goto(stack.url)
+        expect(page.locator("#scene option[value=FloorPlan202]")).to_have_count(1, timeout=30_000)
+        page.select_option("#scene", "FloorPlan202")  # not explored yet: seconds of work to cancel
+        page.fill("#instruction", "I want to watch TV")
+        page.click("#submit")
+        expect(page.locator("#cancel")).to_be_visible(timeout=30_000)
+        page.click("#cancel")
+        expect(page.locator("#error")).to_contain_text("cancelled", timeout=30_000)
+        expect(page.locator("#cancel")).to_be_hidden()
+        assert page.locator("#plan li").count() == 0 and page.locator("#submit").is_enabled()
+        browser.close()
+    (row,) = [r for r in httpx.get(f"{stack.url}/v1/history").json() if r["scene"] == "FloorPlan202"]
+    assert row["status"] == "cancelled"

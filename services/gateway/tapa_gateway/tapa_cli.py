@@ -13,15 +13,17 @@ from __future__ import annotations
 import importlib
 import json
 import sys
+import uuid
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
 import click
 import msgspec
+import zenoh
 from tqdm import tqdm
 
-from tapa_shared import bus, dataflow, keys, plans
+from tapa_shared import bus, cancel, dataflow, keys, plans
 from tapa_shared.acl import Credentials, local_credentials, run_dir
 from tapa_shared.cli import explore_options, explore_params, load_config
 from tapa_shared.client import Client
@@ -94,12 +96,27 @@ def _call(ctx: click.Context, endpoint: Endpoint, message: Message, quiet: bool,
     except TapaError as exc:
         _fail(exc)
     client = Client(session, "tapa")
+    # The id the gateway knows this request by: a CLI that gives up (Ctrl-C, its own timeout) cancels its job.
+    request_id = uuid.uuid4().hex[:16]
+    answered = False
     try:
-        return client.call(endpoint, message, timeout=timeout, on_progress=bar)
+        with cancel.entered(cancel.Scope(request_id)):
+            reply = client.call(endpoint, message, timeout=timeout, on_progress=bar)
+        answered = True
+        return reply
     except TapaError as exc:
         bar.close()
         _fail(exc)
+    except KeyboardInterrupt:
+        bar.close()
+        click.echo("tapa: interrupted: the request is cancelled", err=True)
+        sys.exit(130)
     finally:
+        if not answered:
+            try:
+                client.cancel(request_id)  # tapa/cancel/<id>: the gateway stops the job it runs for us
+            except zenoh.ZError:
+                pass
         bar.close()
         client.close()
         session.close()

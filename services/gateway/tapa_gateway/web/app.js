@@ -186,6 +186,7 @@ async function submit(event) {
       method: "POST", headers: { "Content-Type": "application/json" }, body: JSON.stringify(body),
     });
     current = accepted.id;
+    $("cancel").hidden = false;
     await events(accepted.links.events, (name, data) => {
       if (name === "Progress") { setProgress(data); return true; }
       if (name === "GatewayPlanReply") { finished(scene, data); return false; }
@@ -200,10 +201,26 @@ async function submit(event) {
   } catch (err) {
     showError(err.message);
     $("submit").disabled = false;
+  } finally {
+    $("cancel").hidden = true;
+  }
+}
+
+// DELETE cancels the running request; its event stream then ends with the "cancelled" error.
+async function cancelPlan() {
+  if (!current) return;
+  $("cancel").disabled = true;
+  try {
+    await api(`/v1/plans/${encodeURIComponent(current)}`, { method: "DELETE" });
+  } catch (err) {
+    showError(err.message);
+  } finally {
+    $("cancel").disabled = false;
   }
 }
 
 $("plan-form").addEventListener("submit", submit);
+$("cancel").addEventListener("click", cancelPlan);
 $("token").value = sessionStorage.getItem("tapa-token") || "";
 $("token").addEventListener("change", () => {
   sessionStorage.setItem("tapa-token", $("token").value.trim());

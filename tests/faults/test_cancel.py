@@ -250,3 +250,22 @@ def test_the_tapa_cli_interrupted_cancels_its_exploration(cancel_stack):
     with httpx.Client(base_url=stack.url, timeout=30) as http:
         assert wait_until(lambda: (_newest(http, "Make tea") or {}).get("status") == "cancelled", 5)
     assert counter.frames == stopped and stopped - before < 60
+
+
+def test_queued_plans_are_cancelled_unrun_in_the_gateway_and_in_the_planners_queue(cancel_stack, http):
+    """Four gateway workers: one plan decodes, three wait in the planner's queue, the fifth in the gateway's."""
+    stack, _ = cancel_stack
+    ids = [_start(http, instruction=f"Watch TV, queued {n}", objects=LIVING, options=LONG) for n in range(5)]
+    assert wait_until(lambda: [_status(http, i) for i in ids].count("running") == 4, 30)
+    (queued,) = [i for i in ids if _status(http, i) == "accepted"]
+    reply = http.delete(f"/v1/plans/{queued}")
+    assert reply.status_code == 200 and reply.json()["status"] == "cancelled", reply.text
+    for plan_id in ids:
+        assert http.delete(f"/v1/plans/{plan_id}").json()["status"] == "cancelled"
+    t0 = time.monotonic()
+    quick = http.post("/v1/plans", json={"instruction": "Turn on the lamp", "objects": LIVING, "options": QUICK})
+    assert quick.status_code == 200 and time.monotonic() - t0 < 15, "the planner's queue was not emptied"
+    assert queued not in stack.procs.log("planner"), (
+        "the plan cancelled in the gateway's queue never reached the planner"
+    )
+    assert all(_status(http, i) == "cancelled" for i in ids)

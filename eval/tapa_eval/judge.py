@@ -6,6 +6,10 @@ judge's whole vocabulary, so that a hallucinated object is found even in prose) 
 naming nothing in the scene, aliases applied), ``counterfactual`` (steps whose preconditions
 fail, with the reason), ``executable`` (at least one step, no hallucination, no counterfactual
 step), ``goals_met``/``goals_total`` and ``success`` (executable and every goal condition met).
+
+Every plan is judged twice, both verdicts kept: leniently (the fields above, the paper's judge) and
+under the reach rule (``World(..., reach=True)``: an object must be within reach of the agent's
+last Move): ``reach_counterfactual``, ``reach_executable``, ``reach_goals_met``, ``reach_success``.
 """
 
 from __future__ import annotations
@@ -31,6 +35,8 @@ class StepVerdict(msgspec.Struct, kw_only=True):
     text: str
     status: str  # "ok" | "hallucinated" | "counterfactual"
     reason: str = ""
+    reach_status: str = ""  # the same under the reach rule
+    reach_reason: str = ""
 
 
 class Counterfactual(msgspec.Struct, kw_only=True):
@@ -65,6 +71,11 @@ class Verdict(msgspec.Struct, kw_only=True):
     infeasible: bool = False  # the task's needed object is absent: success is a "cannot" naming it
     # The goal's types were all in the list the planner was shown (None: not known, e.g. judged again).
     needed_in_list: bool | None = None
+    # The same plan under the reach rule (an object must be within reach of the last Move).
+    reach_counterfactual: list[Counterfactual] = msgspec.field(default_factory=list)
+    reach_executable: bool = False
+    reach_goals_met: int = 0
+    reach_success: bool = False
 
 
 def _parse_text(text: str, scene_types: Sequence[str]) -> tuple[list[PlanStep], list[str]]:
@@ -86,6 +97,7 @@ def judge(
     only when X may mean one of the task's absent types.
     """
     world = World(objects, task.init_predicates())
+    near = World(objects, task.init_predicates(), reach=True)
     cannot = cannot_answer(plan) if isinstance(plan, str) else ""
     if isinstance(plan, str) and cannot:
         plan = ""
@@ -98,9 +110,11 @@ def judge(
     judged: list[StepVerdict] = []
     hallucinated: list[str] = []
     counterfactual: list[Counterfactual] = []
+    reach_counterfactual: list[Counterfactual] = []
     for step in steps:
         resolutions = [aliases.resolve(t) for t in step.targets]
         outcome = world.step(step.action, step.text, resolutions)
+        strict = near.step(step.action, step.text, resolutions)
         judged.append(
             StepVerdict(
                 index=step.index,
@@ -110,8 +124,12 @@ def judge(
                 text=step.text,
                 status=outcome.status,
                 reason=outcome.reason,
+                reach_status=strict.status,
+                reach_reason=strict.reason,
             )
         )
+        if strict.status == "counterfactual":
+            reach_counterfactual.append(Counterfactual(step=step.index, action=step.action, reason=strict.reason))
         if outcome.status == "hallucinated":
             for name, typ in zip(step.targets, outcome.resolved, strict=True):
                 if typ is None and name not in hallucinated:
@@ -121,6 +139,13 @@ def judge(
     goals = [GoalVerdict(condition=raw, met=world.holds(name, args)) for raw, (name, args) in task.goal_items()]
     met = sum(g.met for g in goals)
     executable = bool(steps) and not hallucinated and not counterfactual and not error
+    reach_met = sum(near.holds(name, args) for _, (name, args) in task.goal_items())
+    reach_executable = bool(steps) and not hallucinated and not reach_counterfactual and not error
+    if task.infeasible:
+        success = reach_success = _refused_rightly(task, cannot)
+    else:
+        success = executable and met == len(goals)
+        reach_success = reach_executable and reach_met == len(goals)
     return Verdict(
         id=task.id,
         scene=task.scene,
@@ -134,12 +159,16 @@ def judge(
         goals=goals,
         goals_met=met,
         goals_total=len(goals),
-        success=_refused_rightly(task, cannot) if task.infeasible else executable and met == len(goals),
+        success=success,
         plan_length=len(steps),
         error=error,
         plan=cannot or text,
         cannot=cannot,
         infeasible=task.infeasible,
+        reach_counterfactual=reach_counterfactual,
+        reach_executable=reach_executable,
+        reach_goals_met=reach_met,
+        reach_success=reach_success,
     )
 
 

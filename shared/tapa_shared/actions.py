@@ -36,6 +36,17 @@ running faucet fills the fillable objects in sinks and tubs, a running coffee ma
 placed in it. A cut: while a Knife or ButterKnife is held, Push/Press/Pull on a sliceable target,
 or any step whose words say slice/cut/chop, slices it. Grasping does not require opening the
 receptacle an object sits in: planners are never told where objects are, only that they exist.
+
+The reach rule (``World(..., reach=True)``; off by default, and never in ``PlanChecker``): every
+action but Move that acts on an object needs it within reach, else the step is counterfactual.
+An object is within reach when it is held, or when the agent's last Move was to it, to the
+receptacle it rests on or in (its parents), or to an object that rested on or in it. A Move to a
+type brings every instance of the types its name may mean within reach (plans name types, never
+instances), and the other parts of a fixture (``FIXTURES``: the faucet at the sink, the knobs at
+the burners). A hand-over (Place or Release naming the person) needs the last Move to have been to
+the person. A held RemoteControl reaches the Television. Release, Lift, Align, Rotate or Pour on
+what is held, and steps naming only the person or substances, need nothing more. The reach check
+comes after every other precondition, so a step the lenient rule refuses keeps its reason.
 """
 
 from __future__ import annotations
@@ -70,6 +81,13 @@ ROTARY = frozenset({"StoveKnob", "Faucet", "ShowerHead"})
 FILLABLE = frozenset({"Bottle", "Bowl", "Cup", "HousePlant", "Kettle", "Mug", "Pot", "WateringCan", "WineBottle"})
 BASINS = frozenset({"Sink", "SinkBasin", "BathtubBasin", "Bathtub"})
 FLOOR = "Floor"
+# Reach rule: the parts of one fixture, within reach of each other (the tap at the sink, the knobs
+# at the burners, the shower head at the tub).
+FIXTURES = (
+    frozenset({"Faucet", "Sink", "SinkBasin"}),
+    frozenset({"Faucet", "Bathtub", "BathtubBasin", "ShowerHead", "ShowerDoor", "ShowerCurtain"}),
+    frozenset({"StoveKnob", "StoveBurner"}),
+)
 SUBSTANCE = "substance"  # how a resolved target that is water, coffee... is reported
 
 _OFF = re.compile(r"\b(off|shut|stop|stops|deactivate\w*|extinguish\w*)\b", re.IGNORECASE)
@@ -139,7 +157,8 @@ def switch_intent(text: str) -> bool | None:
 class World:
     """A scene's objects and the agent, stepped by atomic actions."""
 
-    def __init__(self, objects: Sequence[ObjectInfo], init: Iterable[Predicate] = ()):
+    def __init__(self, objects: Sequence[ObjectInfo], init: Iterable[Predicate] = (), reach: bool = False):
+        self.reach = reach  # the reach rule (module docstring); False: the lenient judge
         self.things: dict[str, Thing] = {}
         self.by_type: dict[str, list[Thing]] = {}
         for info in sorted(objects, key=lambda o: o.object_id):
@@ -148,6 +167,9 @@ class World:
             self.by_type.setdefault(info.object_type, []).append(thing)
         self.hands: list[str] = []
         self.at: str | None = None  # object id, PERSON, or None (where it started)
+        # The instances the last Move brought the agent to, and what they rested on or in then.
+        self.near: set[str] = set()
+        self.near_parents: set[str] = set()
         for name, args in init:
             self._initialise(name, args)
 
@@ -165,6 +187,54 @@ class World:
 
     def parent_types(self, thing: Thing) -> set[str]:
         return {self.things[p].type if p in self.things else p.split("|")[0] for p in thing.parents}
+
+    def within_reach(self, thing: Thing) -> bool:
+        """Whether the reach rule lets the agent act on ``thing`` now (whatever ``self.reach`` says)."""
+        if self.held(thing) or thing.id in self.near or thing.id in self.near_parents:
+            return True
+        if self.near & set(thing.parents):
+            return True
+        return thing.type == "Television" and any(self.things[h].type == "RemoteControl" for h in self.hands)
+
+    def where(self) -> str:
+        """Where the agent stands, in words."""
+        if self.at == PERSON:
+            return "the agent is at the person"
+        if self.at in self.things:
+            return f"the agent is at the {self.things[self.at].type}"
+        return "the agent has not moved yet"
+
+    def _require_reach(self, things: Iterable[Thing]) -> None:
+        if not self.reach:
+            return
+        for thing in things:
+            if self.within_reach(thing):
+                continue
+            parents = [self.things[p] for p in thing.parents if p in self.things and p != thing.id]
+            via = ""
+            if parents:
+                inside = all(p.info.openable or p.type in BASINS for p in parents)
+                names = " or ".join(dict.fromkeys(p.type for p in parents))
+                via = f" (or to the {names} it is {'in' if inside else 'on'})"
+            raise Violation(f"the {thing.type} is not within reach: Move to it{via} first; {self.where()}")
+
+    def _require_person(self) -> None:
+        if self.reach and self.at != PERSON:
+            raise Violation(f"the person is not within reach: Move to the person first; {self.where()}")
+
+    def _stand_at(self, res: Resolution | None, thing: Thing | None) -> None:
+        """After a Move: the agent stands at ``thing`` (None: at the person); every instance of the
+        types ``res`` may mean is within reach, with what each rests on or in."""
+        if thing is None or res is None:
+            self.at, self.near, self.near_parents = PERSON, set(), set()
+            return
+        self.at = thing.id
+        group = [t for typ in self.present(res.types) for t in self.by_type[typ] if not self.held(t)]
+        self.near = {t.id for t in group} | {thing.id}
+        self.near_parents = {p for t in group for p in t.parents}
+        here = {self.things[i].type for i in self.near | self.near_parents if i in self.things}
+        parts = {typ for fixture in FIXTURES if fixture & here for typ in fixture} - here
+        self.near |= {t.id for typ in self.present(sorted(parts)) for t in self.by_type[typ]}
 
     def describe_hands(self) -> str:
         return " and ".join(self.things[h].type for h in self.hands) or "nothing"
@@ -209,12 +279,21 @@ class World:
     def pick(self, res: Resolution, *wants: Callable[[Thing], bool]) -> Thing:
         """The instance ``res`` names that best suits the action: types in alias order; the one the
         agent stands at, then held ones, then by id; the first that the first ``want`` accepts,
-        else the second ``want``..., else simply the first."""
+        else the second ``want``..., else simply the first. Under the reach rule, instances within
+        reach come first: each ``want`` is tried on those alone, then any of them will do, and only
+        then the ``want``s on the others (the step is then refused as out of reach)."""
         candidates: list[Thing] = []
         for typ in self.present(res.types):
             group = self.by_type[typ]
-            candidates.extend(sorted(group, key=lambda t: (t.id != self.at, not self.held(t), t.id)))
-        for want in wants:
+            if self.reach:
+                group = sorted(group, key=lambda t: (t.id != self.at, not self.held(t), not self.within_reach(t), t.id))
+            else:
+                group = sorted(group, key=lambda t: (t.id != self.at, not self.held(t), t.id))
+            candidates.extend(group)
+        passes: list[Callable[[Thing], bool]] = list(wants)
+        if self.reach:
+            passes = [*(lambda t, w=want: w(t) and self.within_reach(t) for want in wants), self.within_reach, *wants]
+        for want in passes:
             for thing in candidates:
                 if want(thing):
                     return thing
@@ -280,12 +359,16 @@ class World:
             if other.type in FILLABLE and basins & set(other.parents) and not self.held(other):
                 other.filled = True
 
-    def _cut(self, things: Iterable[Thing], action: str, text: str) -> bool:
-        """Slice the sliceable ``things`` when a knife is held and the step is a cut; True if any was cut."""
+    def _cut_targets(self, things: Iterable[Thing], action: str, text: str) -> list[Thing]:
+        """The sliceable ``things`` a step would cut: a knife is held and the step is a cut."""
         knife = any(self.things[h].type in KNIVES for h in self.hands)
         if not knife or not (action in ("Push", "Press", "Pull") or _CUT.search(text)):
-            return False
-        cut = [t for t in things if t.info.sliceable and t.type not in KNIVES]
+            return []
+        return [t for t in things if t.info.sliceable and t.type not in KNIVES]
+
+    def _cut(self, things: Iterable[Thing], action: str, text: str) -> bool:
+        """Slice the sliceable ``things`` when a knife is held and the step is a cut; True if any was cut."""
+        cut = self._cut_targets(things, action, text)
         for t in cut:
             t.sliced = True
         return bool(cut)
@@ -322,12 +405,12 @@ class World:
 def _move(w: World, objs: list[Resolution], to_person: bool, text: str, chosen: list[Thing]) -> None:
     things = [w.pick(r) for r in objs]
     chosen.extend(things)
-    dest = [t for t in things if not w.held(t)]
-    w._cut(dest, "Move", text)
+    dest = [(r, t) for r, t in zip(objs, things, strict=True) if not w.held(t)]
+    w._cut([t for _, t in dest], "Move", text)
     if to_person:
-        w.at = PERSON
+        w._stand_at(None, None)
     elif dest:
-        w.at = dest[-1].id
+        w._stand_at(*dest[-1])
 
 
 def _grasp(w: World, objs: list[Resolution], to_person: bool, text: str, chosen: list[Thing]) -> None:
@@ -352,6 +435,7 @@ def _grasp(w: World, objs: list[Resolution], to_person: bool, text: str, chosen:
         raise Violation(
             f"both hands are full: holding {w.describe_hands()}, cannot also grasp {', '.join(t.type for t in picked)}"
         )
+    w._require_reach(picked)
     for thing in picked:
         w.hands.append(thing.id)
         thing.parents = []
@@ -362,6 +446,8 @@ def _release(w: World, objs: list[Resolution], to_person: bool, text: str, chose
     chosen.extend(things)
     here = w.things.get(w.at or "")
     dest = here if here is not None and here.info.receptacle else None
+    if to_person:
+        w._require_person()
     for thing in dict.fromkeys(things):
         w._put_down(thing, dest, to_person or w.at == PERSON)
 
@@ -402,12 +488,16 @@ def _place(w: World, objs: list[Resolution], to_person: bool, text: str, chosen:
             raise Violation(f"{dest.type} is in hand: put it down before placing things on it")
         if dest.info.openable and not dest.open:
             raise Violation(f"{dest.type} is closed: open it (Pull) before placing the {thing.type} in it")
+        w._require_reach([dest])
+    else:
+        w._require_person()
     w._put_down(thing, None if to_person else dest, to_person)
 
 
 def _rotate(w: World, objs: list[Resolution], to_person: bool, text: str, chosen: list[Thing]) -> None:
     things = [w.pick(r, lambda t: t.type in ROTARY and w._would_switch(t, text)) for r in objs]
     chosen.extend(things)
+    w._require_reach(things)
     for thing in things:
         if thing.type in ROTARY and thing.info.toggleable and not w.held(thing):
             w._switch(thing, text)
@@ -428,6 +518,7 @@ def _push_pull(opens: bool) -> Callable[..., None]:
         if not fixed:
             what = ", ".join(t.type for t in things) or "nothing"
             raise Violation(f"{verb} works on objects that are not held (named: {what})")
+        w._require_reach(fixed)
         if w._cut(fixed, verb, text):
             return
         for thing in fixed:
@@ -442,18 +533,21 @@ def _push_pull(opens: bool) -> Callable[..., None]:
 def _align(w: World, objs: list[Resolution], to_person: bool, text: str, chosen: list[Thing]) -> None:
     things = [w.pick(r) for r in objs]
     chosen.extend(things)
+    w._require_reach(things)
     w._cut(things, "Align", text)
 
 
 def _press(w: World, objs: list[Resolution], to_person: bool, text: str, chosen: list[Thing]) -> None:
     things = [w.pick(r, lambda t: t.info.toggleable and w._would_switch(t, text)) for r in objs]
     chosen.extend(things)
-    if w._cut(things, "Press", text):
-        return
+    cut = w._cut_targets(things, "Press", text)
     switches = [t for t in things if t.info.toggleable]
-    if not switches:
+    if not cut and not switches:
         what = ", ".join(t.type for t in things) or "nothing"
         raise Violation(f"nothing to press: {what} cannot be switched on or off")
+    w._require_reach(things)
+    if w._cut(cut, "Press", text):
+        return
     for thing in switches:
         w._switch(thing, text)
 
@@ -489,6 +583,7 @@ def _pour(w: World, objs: list[Resolution], to_person: bool, text: str, chosen: 
         raise Violation(f"cannot pour the {source.type} into itself")
     if not _can_take_liquid(dest):
         raise Violation(f"{dest.type} cannot take liquid")
+    w._require_reach([dest])
     dest.filled = True
 
 

@@ -36,7 +36,7 @@ def test_validation_set_covers_every_scene_and_room(validation, truth):
     assert lengths[0] <= 2 and lengths[-1] >= 10  # from "turn off the light" to "make a sandwich"
 
 
-def test_every_reference_plan_succeeds_as_steps_and_as_text(validation, truth):
+def test_every_reference_plan_succeeds_as_steps_and_as_text_lenient_and_with_reach(validation, truth):
     tasks, plans = validation
     for t in tasks:
         scene = truth(t.scene)
@@ -48,6 +48,7 @@ def test_every_reference_plan_succeeds_as_steps_and_as_text(validation, truth):
         for plan in (plans[t.id], format_plan(plans[t.id])):
             verdict = judge(t, plan, scene.objects, scene.room)
             assert verdict.success, (t.id, verdict.counterfactual, verdict.hallucinated, verdict.goals)
+            assert verdict.reach_success, (t.id, verdict.reach_counterfactual)  # every reference plan navigates
 
 
 def test_validation_tasks_pass_the_scene_checks(validation, sim):

@@ -68,7 +68,7 @@ def test_test_split_tags_compound_and_indirect_requests(test_split):
         assert len({t.id.split("-")[1] for t in feasible if tag in t.tags}) == 4, tag
 
 
-def test_every_test_reference_plan_succeeds_as_steps_and_as_text(test_split, truth):
+def test_every_test_reference_plan_succeeds_as_steps_and_as_text_lenient_and_with_reach(test_split, truth):
     tasks, plans = test_split
     for t in tasks:
         scene = truth(t.scene)
@@ -81,6 +81,7 @@ def test_every_test_reference_plan_succeeds_as_steps_and_as_text(test_split, tru
             verdict = judge(t, plan, scene.objects, scene.room)
             assert verdict.success, (t.id, verdict.counterfactual, verdict.hallucinated, verdict.goals)
             assert not verdict.counterfactual and not verdict.hallucinated and not verdict.unparsable
+            assert verdict.reach_success and not verdict.reach_counterfactual, (t.id, verdict.reach_counterfactual)
 
 
 def test_test_tasks_pass_the_scene_checks(test_split, sim):

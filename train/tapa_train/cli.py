@@ -75,12 +75,19 @@ def data_augment(total: int, seed: int, out: str) -> None:
 @click.option("--per-list", default=3, show_default=True)
 @click.option("--seed", default=0, show_default=True)
 @click.option("--out-dir", type=click.Path(file_okay=False), required=True)
+@click.option("--compound-share", type=float, default=None, help="Lists with a compound request [recipe: 0.35].")
+@click.option("--three-part-share", type=float, default=None, help="Compounds with three parts [0.25].")
+@click.option("--perception-share", type=float, default=None, help="Samples with a perception-like list [0.3].")
+@click.option("--dress-share", type=float, default=None, help="Phrasings with fillers/frames/case noise [0.6].")
+@click.option("--alias-share", type=float, default=None, help="Object mentions by an everyday name [0.35].")
 @click.option("--json", "as_json", is_flag=True, help="Print the summary as JSON.")
-def data_expert(total: int, per_list: int, seed: int, out_dir: str, as_json: bool) -> None:
+def data_expert(total: int, per_list: int, seed: int, out_dir: str, as_json: bool, **shares) -> None:
     from .pipeline import build_expert_dataset
     from .recipe import DataConfig
 
-    summary = build_expert_dataset(DataConfig(total=total, per_list=per_list, seed=seed, out_dir=out_dir))
+    set_shares = {k: v for k, v in shares.items() if v is not None}
+    cfg = DataConfig(total=total, per_list=per_list, seed=seed, out_dir=out_dir, **set_shares)
+    summary = build_expert_dataset(cfg)
     _print({"samples": summary["samples"], "dropped": summary["filter"]["dropped"], "out_dir": out_dir}, as_json)
 
 

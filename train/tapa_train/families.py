@@ -151,12 +151,286 @@ class Family:
     composable: bool = False
 
 
+# More ways people ask for each family's task (imperative, polite, indirect, everyday names); added
+# to the phrasings written with the family below. Placeholders are the family's required roles.
+MORE_PHRASINGS: dict[str, tuple[str, ...]] = {
+    "put_on": (
+        "Set the {item} down on the {dest}.",
+        "Would you mind putting the {item} on the {dest}?",
+        "Leave the {item} on the {dest}.",
+        "Grab the {item} and put it on the {dest}.",
+        "The {item} should be on the {dest}.",
+        "Take the {item} over to the {dest}.",
+        "I'd like the {item} moved to the {dest}.",
+    ),
+    "put_away": (
+        "Stick the {item} in the {dest}.",
+        "Would you mind putting the {item} back in the {dest}?",
+        "Store the {item} in the {dest}.",
+        "Keep the {item} in the {dest} for now.",
+        "The {item} goes in the {dest}, please put it there.",
+        "Put the {item} back in the {dest} and close it.",
+    ),
+    "put_two": (
+        "Take the {item} and the {item2} to the {dest}.",
+        "Would you mind moving the {item} and the {item2} to the {dest}?",
+        "Both the {item} and the {item2} belong on the {dest}.",
+        "Put the {item} on the {dest}, and the {item2} too.",
+        "Grab the {item} and the {item2} and leave them on the {dest}.",
+        "I want the {item} and the {item2} on the {dest}.",
+    ),
+    "bring": (
+        "Get me the {item}.",
+        "Give me the {item}.",
+        "Would you mind bringing me the {item}?",
+        "I'd like the {item}, please.",
+        "Fetch the {item}.",
+        "Can I have the {item}?",
+        "I can't find the {item}, could you bring it over?",
+        "Grab the {item} for me.",
+    ),
+    "switch_on": (
+        "Power on the {dev}.",
+        "Would you mind turning on the {dev}?",
+        "Turn the {dev} on.",
+        "Can you switch the {dev} on for me?",
+        "Get the {dev} going.",
+        "I need the {dev} on.",
+    ),
+    "switch_off": (
+        "Turn the {dev} off.",
+        "Would you mind switching off the {dev}?",
+        "Shut the {dev} off.",
+        "Power off the {dev}.",
+        "Nobody needs the {dev} on, please turn it off.",
+        "The {dev} doesn't need to be on, switch it off.",
+    ),
+    "open": (
+        "Open up the {thing}.",
+        "Would you mind opening the {thing}?",
+        "I need the {thing} open.",
+        "Get the {thing} open for me.",
+        "Leave the {thing} open.",
+        "Can you open up the {thing}?",
+    ),
+    "close": (
+        "Close the {thing}, it's open.",
+        "Would you mind closing the {thing}?",
+        "Someone left the {thing} open, close it.",
+        "Shut the {thing}.",
+        "Can you shut the {thing}?",
+        "The {thing} is open, please close it.",
+    ),
+    "slice": (
+        "Cut up the {food}.",
+        "Would you mind slicing the {food}?",
+        "Chop up the {food} for me.",
+        "I need the {food} sliced.",
+        "Slice the {food} with the {knife}.",
+        "Get the {knife} and cut the {food}.",
+    ),
+    "make_coffee": (
+        "Brew a coffee in the {mug}.",
+        "Would you mind making some coffee?",
+        "I could really use a coffee.",
+        "Put the {mug} in the {machine} and start it.",
+        "Use the {machine} to make coffee.",
+        "Coffee, please.",
+    ),
+    "bring_coffee": (
+        "Bring me a coffee.",
+        "Would you mind making me a coffee and bringing it over?",
+        "I need caffeine, get me a cup of coffee.",
+        "Make a coffee in the {machine} and give it to me.",
+        "Can I get a coffee, please?",
+        "I'm so sleepy, a coffee would help.",
+    ),
+    "make_toast": (
+        "Toast some bread for me.",
+        "Would you mind making toast?",
+        "I'd like a slice of toast.",
+        "Slice the {bread} and put it in the {toaster}.",
+        "Put a slice of bread in the {toaster}.",
+        "Toast, please.",
+    ),
+    "make_sandwich": (
+        "Make a sandwich with the {filling}.",
+        "Would you mind making me a sandwich?",
+        "I'd like a sandwich.",
+        "Can you put together a sandwich for me?",
+        "Prepare a sandwich on the {plate}.",
+        "I could eat a sandwich.",
+    ),
+    "make_salad": (
+        "Make me a salad.",
+        "Would you mind preparing a salad?",
+        "I'd like a salad with {tomato}.",
+        "Chop the {lettuce} and the {tomato} for a salad.",
+        "Can you toss together a salad in the {bowl}?",
+        "I feel like having a salad.",
+    ),
+    "wash": (
+        "Rinse the {item} under the tap.",
+        "Would you mind washing the {item}?",
+        "Clean the {item} in the {sink}.",
+        "The {item} needs washing.",
+        "Put the {item} in the {sink} and run the water.",
+        "Give the {item} a rinse.",
+    ),
+    "boil_water": (
+        "Heat some water.",
+        "Would you mind boiling some water?",
+        "Put the {kettle} of water on the stove.",
+        "I'd like a cup of tea, can you boil water?",
+        "Fill the {kettle} with water and put it on the stove.",
+        "Get some water boiling.",
+    ),
+    "cook_in_pot": (
+        "Cook the {food} in the {pot}.",
+        "Would you mind boiling the {food}?",
+        "Boil the {food} in the {pot}.",
+        "Put the {food} in a pot of water and cook it.",
+        "I'd like the {food} boiled.",
+        "Can you boil the {food} for dinner?",
+    ),
+    "fry_egg": (
+        "Fry the {egg} in the {pan}.",
+        "Would you mind frying an egg?",
+        "Make me a fried egg.",
+        "Cook the {egg} in the {pan}.",
+        "I want a fried egg.",
+        "Can you fry an egg for breakfast?",
+    ),
+    "heat_food": (
+        "Warm the {food} up.",
+        "Would you mind heating up the {food}?",
+        "Put the {food} in the {microwave} and heat it.",
+        "The {food} is cold, can you warm it up?",
+        "Microwave the {food}.",
+        "Heat the {food} up in the {microwave}.",
+    ),
+    "pour_drink": (
+        "Pour a drink into the {mug}.",
+        "Would you mind pouring me a drink?",
+        "Get me something to drink.",
+        "I'm so thirsty.",
+        "Fill the {mug} from the {bottle}.",
+        "Pour me a glass and bring it over.",
+    ),
+    "water_plant_from_tap": (
+        "Give the {plant} some water.",
+        "Would you mind watering the {plant}?",
+        "The {plant} needs water.",
+        "Fill the {container} at the tap and water the {plant}.",
+        "Water the {plant}.",
+        "The plant is drying out, can you water it?",
+    ),
+    "set_table": (
+        "Lay the table.",
+        "Would you mind setting the table?",
+        "Put the {plate} and the {cutlery} on the {table}.",
+        "Set a {plate} on the {table}.",
+        "Get the table ready for dinner.",
+        "We're about to eat, can you set the table?",
+    ),
+    "watch_tv": (
+        "Turn on the telly.",
+        "Would you mind putting the TV on?",
+        "Switch on the {tv} with the {remote}.",
+        "I'd like to watch something.",
+        "Put the TV on.",
+        "Use the {remote} to turn on the {tv}.",
+    ),
+    "read_book": (
+        "I'd like to read a bit.",
+        "Would you mind bringing me the {book} and turning on the {lamp}?",
+        "Turn on the {lamp} and hand me the {book}.",
+        "I can't see well enough to read, and I need the {book}.",
+        "Switch on the {lamp} and bring the {book} over.",
+        "Get me the {book} and some light.",
+    ),
+    "use_laptop": (
+        "Set up the {laptop} for me.",
+        "Would you mind getting the laptop ready?",
+        "Put the {laptop} on the {desk} and turn it on.",
+        "I have some work to do on the laptop.",
+        "Open the {laptop} on the {desk} and start it.",
+        "Get the computer ready on the {desk}.",
+    ),
+    "water_plant": (
+        "Give the {plant} some water.",
+        "Would you mind watering the {plant}?",
+        "The {plant} needs water.",
+        "Water the {plant} with the {can}.",
+        "Water the {plant}.",
+        "The plant is drying out, can you water it?",
+    ),
+    "go_to_sleep": (
+        "Time for bed, turn off the lights.",
+        "Would you mind switching off all the lights?",
+        "It's too bright in here, I want to sleep.",
+        "Switch off the {lamp} and the {switch}.",
+        "I'm off to bed.",
+        "Make it dark in here, please.",
+    ),
+    "take_shower": (
+        "Get the shower running.",
+        "Would you mind turning on the shower?",
+        "I need a shower.",
+        "Open the {curtain} and start the {shower}.",
+        "Start the shower for me.",
+        "I'm all sweaty, I want a shower.",
+    ),
+    "wash_hands": (
+        "Turn on the tap and give me the {soap}.",
+        "Would you mind helping me wash my hands?",
+        "My hands are sticky.",
+        "Run the tap and pass me the {soap}.",
+        "I need to wash my hands.",
+        "My hands are dirty.",
+    ),
+    "throw_away": (
+        "Bin the {trash}.",
+        "Would you mind throwing away the {trash}?",
+        "Put the {trash} in the {bin}.",
+        "The {trash} goes in the {bin}.",
+        "Toss the {trash} in the {bin}.",
+        "Dump the {trash} in the {bin}.",
+    ),
+    "hang_towel": (
+        "Hang the {towel} on the {holder}.",
+        "Would you mind hanging up the towel?",
+        "Put the {towel} back on the {holder}.",
+        "The {towel} is on the floor, hang it up.",
+        "Hang up the {towel}.",
+        "Can you hang the {towel} on the {holder}?",
+    ),
+    "replace_toilet_paper": (
+        "Put a new roll of toilet paper on the {hanger}.",
+        "Would you mind replacing the toilet paper?",
+        "The toilet paper ran out.",
+        "Put the {paper} on the {hanger}.",
+        "Hang a fresh toilet roll.",
+        "There's no toilet paper left, please put a new one up.",
+    ),
+    "take_bath": (
+        "Run me a bath.",
+        "Would you mind running a bath?",
+        "Fill the {tub} for a bath.",
+        "I'd like to have a bath.",
+        "Turn on the tap of the {tub}.",
+        "Start filling the {tub}.",
+        "I need a long hot bath.",
+    ),
+}
+
+
 FAMILIES: list[Family] = []
 
 
 def family(name: str, rooms: tuple[str, ...], roles: dict, phrasings: tuple[str, ...], **kw):
     def register(build: Builder) -> Builder:
-        FAMILIES.append(Family(name, rooms, roles, build, phrasings, **kw))
+        FAMILIES.append(Family(name, rooms, roles, build, phrasings + MORE_PHRASINGS.get(name, ()), **kw))
         return build
 
     return register
@@ -364,6 +638,7 @@ def _slice(p: PlanBuilder) -> None:
         "Please prepare a hot coffee.",
         "I'd love some coffee, would you make it?",
     ),
+    composable=True,
 )
 def _make_coffee(p: PlanBuilder) -> None:
     p.carry("mug", "machine")
@@ -568,6 +843,7 @@ def _fry_egg(p: PlanBuilder) -> None:
         "Please microwave the {food}.",
         "Can you heat the {food}?",
     ),
+    composable=True,
 )
 def _heat_food(p: PlanBuilder) -> None:
     p.carry("food", "microwave")
@@ -651,6 +927,7 @@ def _set_table(p: PlanBuilder) -> None:
         "Is there something on TV? Please turn it on.",
         "Please find the {remote} and start the {tv}.",
     ),
+    composable=True,
 )
 def _watch_tv(p: PlanBuilder) -> None:
     p.fetch("remote")
@@ -709,6 +986,7 @@ def _use_laptop(p: PlanBuilder) -> None:
         "The {plant} looks dry.",
         "Please use the {can} on the {plant}.",
     ),
+    composable=True,
 )
 def _water_plant(p: PlanBuilder) -> None:
     p.fetch("can")
@@ -809,6 +1087,7 @@ def _throw_away(p: PlanBuilder) -> None:
         "Could you put the {towel} on the {holder}?",
         "The towel is lying around, please hang it up.",
     ),
+    composable=True,
 )
 def _hang_towel(p: PlanBuilder) -> None:
     p.carry("towel", "holder")
@@ -824,6 +1103,7 @@ def _hang_towel(p: PlanBuilder) -> None:
         "We're out of toilet paper, can you fix that?",
         "Could you put the {paper} on the {hanger}?",
     ),
+    composable=True,
 )
 def _toilet_paper(p: PlanBuilder) -> None:
     p.carry("paper", "hanger")

@@ -18,7 +18,8 @@ def build_expert_dataset(cfg: DataConfig, progress: bool = True) -> dict:
     lists = augment.expand(cfg.total, cfg.seed)
     lists = tqdm(lists, total=cfg.total, desc="lists", file=sys.stderr, disable=not progress)
     report = filters.Report()
-    n = dataset.write(out / "dataset.jsonl", filters.run(expert.generate(lists, cfg.per_list, cfg.seed), report))
+    candidates = expert.generate(lists, cfg.per_list, cfg.seed, cfg.mix())
+    n = dataset.write(out / "dataset.jsonl", filters.run(candidates, report))
     summary = {"config": vars(cfg), "samples": n, "filter": report.as_dict()}
     (out / "filter_report.json").write_text(json.dumps(summary, indent=2))
     card.write_card(out / "dataset.jsonl", out, report.as_dict())

@@ -22,6 +22,23 @@ class DataConfig:
     per_list: int = 3
     seed: int = 0
     out_dir: str = "artifacts/train/data"
+    # the expert generator's mix (expert.Mix): what teaches the planner words and lists it never saw
+    compound_share: float = 0.35  # lists that get one compound request (two or three sub-tasks)
+    three_part_share: float = 0.25  # of the compounds, those with three parts
+    perception_share: float = 0.3  # samples whose list has detector-like drops, false positives, order
+    dress_share: float = 0.6  # phrasings wrapped with fillers, politeness frames, case/punctuation noise
+    alias_share: float = 0.35  # object mentions by an everyday name ("tap", "telly") instead of the listed one
+
+    def mix(self):
+        from .expert import Mix
+
+        return Mix(
+            compound_share=self.compound_share,
+            three_part_share=self.three_part_share,
+            perception_share=self.perception_share,
+            dress_share=self.dress_share,
+            alias_share=self.alias_share,
+        )
 
 
 @dataclasses.dataclass

@@ -147,7 +147,7 @@ class Family:
     weight: float = 1.0
     # (role, role) pairs whose bound types must satisfy this (e.g. item fits the receptacle)
     fits: Callable[[dict[str, str]], bool] | None = None
-    # simple families can be chained into compound instructions ("... and ...")
+    # simple families that end with both hands free can be chained into compound instructions ("... and ...")
     composable: bool = False
 
 
@@ -927,7 +927,6 @@ def _set_table(p: PlanBuilder) -> None:
         "Is there something on TV? Please turn it on.",
         "Please find the {remote} and start the {tv}.",
     ),
-    composable=True,
 )
 def _watch_tv(p: PlanBuilder) -> None:
     p.fetch("remote")
@@ -986,7 +985,6 @@ def _use_laptop(p: PlanBuilder) -> None:
         "The {plant} looks dry.",
         "Please use the {can} on the {plant}.",
     ),
-    composable=True,
 )
 def _water_plant(p: PlanBuilder) -> None:
     p.fetch("can")

@@ -155,6 +155,7 @@ def _run_one(
     tasks_path: str,
     seed: int,
     jobs: int = 1,
+    reach: bool = False,
 ):
     if not ready:
         raise click.ClickException(f"{tasks_path}: no task left to run")
@@ -163,9 +164,9 @@ def _run_one(
 
     def tick(verdict) -> None:
         nonlocal wins
-        wins += verdict.success
+        wins += verdict.reach_success if reach else verdict.success
         bar.update()
-        bar.set_postfix(success=f"{wins}/{bar.n}", refresh=False)
+        bar.set_postfix({"reach success" if reach else "success": f"{wins}/{bar.n}"}, refresh=False)
 
     try:
         verdicts, timings, images = run(ready, source, planner, remote, tick, jobs)
@@ -181,6 +182,7 @@ def _run_one(
         objects=source.spec,
         planner=planner.label,
         seed=seed,
+        reach=reach,
     )
     return results(info, verdicts, timings, images, problems)
 
@@ -195,9 +197,18 @@ def _tasks_option(f):
     )(f)
 
 
+REACH_HELP = (
+    "Make the reach rule's verdict the headline success: acting on an object needs the agent's last "
+    "Move to have been to it, to the receptacle it rests on or in, or to an object resting on it (held "
+    "objects always; the person after a Move to the person). The lenient verdict is still reported beside "
+    "it; without the flag both are reported too, lenient first."
+)
+
+
 def _common(f):
     for opt in reversed(
         [
+            click.option("--reach", is_flag=True, help=REACH_HELP),
             click.option("--config", "config_path", type=click.Path(dir_okay=False), help="TOML ([bus], [eval])."),
             click.option("--seed", default=0, show_default=True, type=click.IntRange(0, 2**31 - 1), help="Seed."),
             click.option("--strict", is_flag=True, help="Refuse the whole task file if any line is bad."),
@@ -265,8 +276,8 @@ def main() -> None:
 @click.option("--json", "as_json", is_flag=True, help="Print the results as one JSON object on stdout.")
 @_common
 def run_cmd(
-    tasks_path, objects, planner_kind, grammar, search, needs, label, out, as_json, config_path, seed, strict, limit,
-    jobs, openai_url, openai_model, openai_api, verbose,
+    tasks_path, objects, planner_kind, grammar, search, needs, label, out, as_json, reach, config_path, seed, strict,
+    limit, jobs, openai_url, openai_model, openai_api, verbose,
 ) -> None:  # fmt: skip
     """Run one configuration: plan every task, judge it, summarise (Table 1 layout)."""
     from . import report
@@ -284,7 +295,9 @@ def run_cmd(
             planner = _planner(planner_kind, remote, cfg, grammar, seed, tasks_path, needs)
             ready, scene_problems = prepare(tasks, remote)
             _report_problems(scene_problems, tasks_path, strict)
-            res = _run_one(label, ready, problems + scene_problems, source, planner, remote, tasks_path, seed, cfg.jobs)
+            res = _run_one(
+                label, ready, problems + scene_problems, source, planner, remote, tasks_path, seed, cfg.jobs, reach
+            )
     except TapaError as exc:
         fail(exc)
     if out:
@@ -312,6 +325,7 @@ def compare_cmd(
     configs,
     out,
     as_json,
+    reach,
     config_path,
     seed,
     strict,
@@ -345,15 +359,21 @@ def compare_cmd(
                 planner = _planner(preset.planner, remote, cfg, preset.grammar, seed, tasks_path, preset.needs)
                 source = _source(preset.objects, seed, preset.search)
                 res = _run_one(
-                    name, ready, problems + scene_problems, source, planner, remote, tasks_path, seed, cfg.jobs
+                    name, ready, problems + scene_problems, source, planner, remote, tasks_path, seed, cfg.jobs, reach
                 )
                 report.write_run(res, Path(out) / name)
                 runs.append(res)
                 s = res.summary
+                lenient = f"success {100 * s.success_rate:.2f} % (room avg {100 * s.room_avg_success_rate:.2f} %)"
+                strict = (
+                    f"reach success {100 * s.reach_success_rate:.2f} % "
+                    f"(room avg {100 * s.room_avg_reach_success_rate:.2f} %)"
+                )
                 click.echo(
-                    f"{name}: success {100 * s.success_rate:.2f} % (room avg {100 * s.room_avg_success_rate:.2f} %), "
+                    f"{name}: {', '.join([strict, lenient] if reach else [lenient, strict])}, "
                     f"hallucination {100 * s.hallucination_rate:.2f} %, "
-                    f"counterfactual {100 * s.counterfactual_rate:.2f} %",
+                    f"counterfactual {100 * s.counterfactual_rate:.2f} % ({100 * s.reach_counterfactual_rate:.2f} % "
+                    "with reach)",
                     err=True,
                 )
     except TapaError as exc:
@@ -377,8 +397,10 @@ def compare_cmd(
 @click.option("--config", "config_path", type=click.Path(dir_okay=False), help="TOML config ([bus]).")
 @click.option("--strict", is_flag=True, help="Fail on any bad task line.")
 @click.option("--json", "as_json", is_flag=True, help="Print the reference run's results as JSON.")
-def check_cmd(tasks_path, reference, config_path, strict, as_json) -> None:
-    """Validate a task file against the scenes and judge its reference plans (each must succeed)."""
+@click.option("--reach", is_flag=True, help="Each reference plan must also succeed under the reach rule.")
+def check_cmd(tasks_path, reference, config_path, strict, as_json, reach) -> None:
+    """Validate a task file against the scenes and judge its reference plans (each must succeed;
+    with --reach also under the reach rule, which is reported either way)."""
     from .planners import FilePlanner
 
     bus_cfg, cfg = _configs(config_path)
@@ -390,17 +412,27 @@ def check_cmd(tasks_path, reference, config_path, strict, as_json) -> None:
             ready, scene_problems = prepare(tasks, remote)
             _report_problems(scene_problems, tasks_path, strict)
             source = _source("truth", 0)
-            res = _run_one("reference", ready, problems + scene_problems, source, planner, remote, tasks_path, 0)
+            res = _run_one(
+                "reference", ready, problems + scene_problems, source, planner, remote, tasks_path, 0, reach=reach
+            )
     except TapaError as exc:
         fail(exc)
-    failed = [v for v in res.tasks if not v.success]
+    failed = [v for v in res.tasks if not v.success or (reach and not v.reach_success)]
     for v in failed:
+        if v.success:  # fails only under the reach rule
+            why = "; ".join(c.reason for c in v.reach_counterfactual)
+            goals = f"goals {v.reach_goals_met}/{v.goals_total}"
+            click.echo(f"{tasks_path}: [{v.id}] reference plan fails with --reach: {goals} {why}", err=True)
+            continue
         why = v.error or "; ".join(c.reason for c in v.counterfactual) or ", ".join(v.hallucinated)
         click.echo(f"{tasks_path}: [{v.id}] reference plan fails: goals {v.goals_met}/{v.goals_total} {why}", err=True)
     rooms = {room: s.n_tasks for room, s in res.summary.per_room.items()}
     scenes = len({v.scene for v in res.tasks})
     ok = len(res.tasks) - len(failed)
-    click.echo(f"{len(res.tasks)} tasks in {scenes} scenes {rooms}: {ok} reference plans succeed")
+    with_reach = sum(v.reach_success for v in res.tasks)
+    click.echo(
+        f"{len(res.tasks)} tasks in {scenes} scenes {rooms}: {ok} reference plans succeed ({with_reach} with reach)"
+    )
     if as_json:
         sys.stdout.write(encode(res).decode())
     if failed or any(p.fatal for p in problems + scene_problems):
@@ -439,10 +471,16 @@ def judge_cmd(scene, plan_file, goal, init, config_path, as_json) -> None:
     for s in verdict.steps:
         mark = {"ok": "ok ", "hallucinated": "HAL", "counterfactual": "CF "}[s.status]
         click.echo(f"{mark} {s.index:>2}. {s.action} {s.targets} -> {s.resolved} {s.reason}")
+        if s.reach_status == "counterfactual" and s.status != "counterfactual":
+            click.echo(f"    reach: {s.reach_reason}")
     for line_text in verdict.unparsable:
         click.echo(f"??? {line_text}")
     click.echo(
         f"executable: {verdict.executable}; goals {verdict.goals_met}/{verdict.goals_total}; success: {verdict.success}"
+    )
+    click.echo(
+        f"with reach: executable: {verdict.reach_executable}; goals {verdict.reach_goals_met}/{verdict.goals_total}; "
+        f"success: {verdict.reach_success}"
     )
 
 

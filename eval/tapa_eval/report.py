@@ -1,5 +1,8 @@
 """Reports: the paper's Table 1 layout in Markdown, failure shares, and a bar chart (matplotlib, Agg).
 
+Every table shows both verdicts of the same plans: the lenient judge's and the reach rule's. The
+run's headline (``RunInfo.reach``, ``--reach``) is the first row of Table 1 and the chart's bars.
+
 ``report.md`` and ``report.png`` depend only on the verdicts, so a seeded run reproduces them
 byte for byte; wall-clock latency goes to ``latency.md`` (it differs between any two runs).
 """
@@ -37,9 +40,23 @@ def _room_cells(res: Results, metric: str, avg: float | None = None) -> list[str
     return [*cells, _pct(getattr(res.summary, metric) if avg is None else avg)]
 
 
+def _modes(res: Results) -> list[tuple[str, str, str]]:
+    """(name, success metric, Avg metric): the headline judge first, then the other."""
+    lenient = ("lenient", "success_rate", "room_avg_success_rate")
+    reach = ("reach", "reach_success_rate", "room_avg_reach_success_rate")
+    return [reach, lenient] if res.run.reach else [lenient, reach]
+
+
 def table1_row(res: Results) -> list[str]:
-    """Success per room type and their mean (the paper's Avg), in percent."""
-    return [res.run.label, *_room_cells(res, "success_rate", res.summary.room_avg_success_rate)]
+    """Headline success per room type and their mean (the paper's Avg), in percent."""
+    _, metric, avg = _modes(res)[0]
+    return [res.run.label, *_room_cells(res, metric, getattr(res.summary, avg))]
+
+
+def table1_rows(res: Results) -> list[list[str]]:
+    """The headline row, then the other judge's row of the same plans, marked "(reach)" or "(lenient)"."""
+    name, metric, avg = _modes(res)[1]
+    return [table1_row(res), [f"{res.run.label} ({name})", *_room_cells(res, metric, getattr(res.summary, avg))]]
 
 
 def _failure_rows(res: Results) -> list[list[str]]:
@@ -53,6 +70,9 @@ def _failure_rows(res: Results) -> list[list[str]]:
         row("executable %", lambda b: _pct(b.executable_rate)),
         row("hallucination %", lambda b: _pct(b.hallucination_rate)),
         row("counterfactual %", lambda b: _pct(b.counterfactual_rate)),
+        row("success with reach %", lambda b: _pct(b.reach_success_rate)),
+        row("executable with reach %", lambda b: _pct(b.reach_executable_rate)),
+        row("counterfactual with reach %", lambda b: _pct(b.reach_counterfactual_rate)),
         row("goal conditions met %", lambda b: _pct(b.goal_condition_rate)),
         row("unparsable lines %", lambda b: _pct(b.unparsable_rate)),
         row("no plan (error) %", lambda b: _pct(b.error_rate)),
@@ -81,7 +101,24 @@ def _first_reason(verdict) -> str:
         return f"step {c.step} {c.action}: {c.reason}"
     if not verdict.plan_length:
         return "no steps"
+    if verdict.reach_counterfactual:
+        c = verdict.reach_counterfactual[0]
+        return f"reach: step {c.step} {c.action}: {c.reason}"
     return ""
+
+
+def _headline_note(res: Results) -> str:
+    s = res.summary
+    first, second = _modes(res)
+    words = {
+        "lenient": "the lenient judge (the paper's)",
+        "reach": "the reach rule (an object must be within reach of the last Move; `--reach`)",
+    }
+    return (
+        f"Headline (first row): {words[first[0]]}; the row marked ({second[0]}) judges the same plans by "
+        f"{words[second[0]]}: over all tasks {_pct(getattr(s, second[1]))} % "
+        f"({round(getattr(s, second[1]) * s.n_tasks)}/{s.n_tasks})."
+    )
 
 
 def markdown(res: Results) -> str:
@@ -95,10 +132,12 @@ def markdown(res: Results) -> str:
         "",
         "## Success rate (%), the paper's Table 1 layout",
         "",
-        *_table(["planner", *COLUMNS], [table1_row(res)]),
+        *_table(["planner", *COLUMNS], table1_rows(res)),
         "",
         f"Avg is the mean of the room rates, as in the paper; over all tasks {_pct(s.success_rate)} % "
         f"({round(s.success_rate * s.n_tasks)}/{s.n_tasks}).",
+        "",
+        _headline_note(res),
         "",
         "## Failure cases (% of tasks)",
         "",
@@ -114,6 +153,7 @@ def markdown(res: Results) -> str:
             v.id,
             ROOM_LABELS.get(v.room, v.room),
             "yes" if v.success else "no",
+            "yes" if v.reach_success else "no",
             f"{v.goals_met}/{v.goals_total}",
             str(v.plan_length),
             ", ".join(v.hallucinated) or "–",
@@ -121,7 +161,7 @@ def markdown(res: Results) -> str:
         ]
         for v in res.tasks
     ]
-    lines += _table(["task", "room", "success", "goals", "steps", "hallucinated", "first failure"], rows)
+    lines += _table(["task", "room", "success", "reach", "goals", "steps", "hallucinated", "first failure"], rows)
     if res.skipped:
         lines += ["", "## Skipped task lines", ""]
         lines += [f"- line {k.line} {k.id or ''}: {k.error}" for k in res.skipped]
@@ -153,13 +193,16 @@ def chart(runs: Sequence[Results], title: str) -> bytes:
     ax1.set_xticks(range(len(COLUMNS)), COLUMNS)
     ax1.set_ylabel("success rate (%)")
     ax1.set_ylim(0, 100)
-    ax1.set_title("Success by room type")
+    modes = {_modes(res)[0][0] for res in runs}
+    ax1.set_title(f"Success by room type ({modes.pop() if len(modes) == 1 else 'each run: its headline'})")
     labels = [res.run.label for res in runs]
     xs = range(len(runs))
     hall = [100 * r.summary.hallucination_rate for r in runs]
     counter = [100 * r.summary.counterfactual_rate for r in runs]
-    ax2.bar([x - 0.2 for x in xs], hall, 0.4, label="hallucination")
-    ax2.bar([x + 0.2 for x in xs], counter, 0.4, label="counterfactual")
+    reach = [100 * r.summary.reach_counterfactual_rate for r in runs]
+    ax2.bar([x - 0.27 for x in xs], hall, 0.27, label="hallucination")
+    ax2.bar(list(xs), counter, 0.27, label="counterfactual")
+    ax2.bar([x + 0.27 for x in xs], reach, 0.27, label="counterfactual (reach)")
     ax2.set_xticks(list(xs), labels, rotation=30, ha="right", fontsize=8)
     ax2.set_ylim(0, 100)
     ax2.set_ylabel("% of tasks")
@@ -198,7 +241,10 @@ def comparison_markdown(runs: Sequence[Results], tasks: str) -> str:
         "",
         "## Success rate (%), the paper's Table 1 layout",
         "",
-        *_table(["planner", *COLUMNS], [table1_row(r) for r in runs]),
+        *_table(["planner", *COLUMNS], [row for r in runs for row in table1_rows(r)]),
+        "",
+        "Each run's first row is its headline judge (lenient unless run with `--reach`); the row marked "
+        "(reach) or (lenient) judges the same plans by the other rule.",
         "",
         "## Failure cases and plans (all tasks)",
         "",
@@ -209,7 +255,9 @@ def comparison_markdown(runs: Sequence[Results], tasks: str) -> str:
             f"`{r.run.objects}`",
             _pct(r.summary.hallucination_rate),
             _pct(r.summary.counterfactual_rate),
+            _pct(r.summary.reach_counterfactual_rate),
             _pct(r.summary.executable_rate),
+            _pct(r.summary.reach_executable_rate),
             _pct(r.summary.goal_condition_rate),
             _pct(r.summary.error_rate),
             f"{r.summary.mean_plan_length:.2f}",
@@ -220,7 +268,8 @@ def comparison_markdown(runs: Sequence[Results], tasks: str) -> str:
         ]
         for r in runs
     ]
-    header = ["run", "objects", "halluc. %", "counterf. %", "exec. %", "goals %", "no plan %", "steps", "images"]
+    header = ["run", "objects", "halluc. %", "counterf. %", "reach counterf. %", "exec. %", "reach exec. %"]
+    header += ["goals %", "no plan %", "steps", "images"]
     header += ["needed listed %", "infeasible 'cannot' %", "tasks"]
     lines += _table(header, rows)
     return "\n".join([*lines, "", "Latency: `latency.md`.", ""])

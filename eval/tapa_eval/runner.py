@@ -124,6 +124,10 @@ class RoomSummary(msgspec.Struct, kw_only=True):
     mean_plan_length: float
     cannot_rate: float = 0.0  # share answered "cannot" although the task could be done
     needed_recall: float | None = None  # share whose goal types were all in the list shown (None: unknown)
+    # The same tasks judged under the reach rule (an object must be within reach of the last Move).
+    reach_success_rate: float = 0.0
+    reach_executable_rate: float = 0.0
+    reach_counterfactual_rate: float = 0.0
 
 
 class Summary(RoomSummary, kw_only=True):
@@ -134,6 +138,7 @@ class Summary(RoomSummary, kw_only=True):
     # "cannot" answer naming the absent object.
     n_infeasible: int = 0
     infeasible_success_rate: float = 0.0
+    room_avg_reach_success_rate: float = 0.0  # the Avg column under the reach rule
 
 
 class Skipped(msgspec.Struct, kw_only=True):
@@ -149,6 +154,7 @@ class RunInfo(msgspec.Struct, kw_only=True):
     objects: str
     planner: str
     seed: int
+    reach: bool = False  # `--reach`: the reach verdict is the headline success (both are always reported)
 
 
 class Results(msgspec.Struct, kw_only=True):
@@ -179,6 +185,9 @@ def _room_summary(verdicts: Sequence[Verdict]) -> RoomSummary:
         mean_plan_length=round(statistics.fmean(v.plan_length for v in verdicts), 4) if verdicts else 0.0,
         cannot_rate=_share([bool(v.cannot) for v in verdicts]),
         needed_recall=_share(known) if known else None,
+        reach_success_rate=_share([v.reach_success for v in verdicts]),
+        reach_executable_rate=_share([v.reach_executable for v in verdicts]),
+        reach_counterfactual_rate=_share([bool(v.reach_counterfactual) for v in verdicts]),
     )
 
 
@@ -189,6 +198,7 @@ def summarize(all_verdicts: Sequence[Verdict], images: Sequence[int] = ()) -> Su
     per_room = {room: s for room, s in per_room.items() if s.n_tasks}
     overall = _room_summary(verdicts)
     room_avg = round(statistics.fmean(s.success_rate for s in per_room.values()), 6) if per_room else 0.0
+    reach_avg = round(statistics.fmean(s.reach_success_rate for s in per_room.values()), 6) if per_room else 0.0
     return Summary(
         **msgspec.structs.asdict(overall),
         per_room=per_room,
@@ -196,6 +206,7 @@ def summarize(all_verdicts: Sequence[Verdict], images: Sequence[int] = ()) -> Su
         mean_images=round(statistics.fmean(images), 4) if images else 0.0,
         n_infeasible=len(infeasible),
         infeasible_success_rate=_share([v.success for v in infeasible]),
+        room_avg_reach_success_rate=reach_avg,
     )
 
 

@@ -280,8 +280,8 @@ class World:
         """The instance ``res`` names that best suits the action: types in alias order; the one the
         agent stands at, then held ones, then by id; the first that the first ``want`` accepts,
         else the second ``want``..., else simply the first. Under the reach rule, instances within
-        reach come first: each ``want`` is tried on those alone, then any of them will do, and only
-        then the ``want``s on the others (the step is then refused as out of reach)."""
+        reach come first: each ``want`` is tried on those alone before it is tried on the others
+        (the step is then refused as out of reach)."""
         candidates: list[Thing] = []
         for typ in self.present(res.types):
             group = self.by_type[typ]
@@ -292,7 +292,7 @@ class World:
             candidates.extend(group)
         passes: list[Callable[[Thing], bool]] = list(wants)
         if self.reach:
-            passes = [*(lambda t, w=want: w(t) and self.within_reach(t) for want in wants), self.within_reach, *wants]
+            passes = [*(lambda t, w=want: w(t) and self.within_reach(t) for want in wants), *wants]
         for want in passes:
             for thing in candidates:
                 if want(thing):
@@ -518,8 +518,9 @@ def _push_pull(opens: bool) -> Callable[..., None]:
         if not fixed:
             what = ", ".join(t.type for t in things) or "nothing"
             raise Violation(f"{verb} works on objects that are not held (named: {what})")
-        w._require_reach(fixed)
-        if w._cut(fixed, verb, text):
+        cut = w._cut_targets(fixed, verb, text)
+        w._require_reach(cut or fixed)  # a cut acts on what it cuts, not on another knife named
+        if w._cut(cut, verb, text):
             return
         for thing in fixed:
             if thing.info.openable:
@@ -533,7 +534,7 @@ def _push_pull(opens: bool) -> Callable[..., None]:
 def _align(w: World, objs: list[Resolution], to_person: bool, text: str, chosen: list[Thing]) -> None:
     things = [w.pick(r) for r in objs]
     chosen.extend(things)
-    w._require_reach(things)
+    w._require_reach(w._cut_targets(things, "Align", text) or things)
     w._cut(things, "Align", text)
 
 
@@ -545,7 +546,7 @@ def _press(w: World, objs: list[Resolution], to_person: bool, text: str, chosen:
     if not cut and not switches:
         what = ", ".join(t.type for t in things) or "nothing"
         raise Violation(f"nothing to press: {what} cannot be switched on or off")
-    w._require_reach(things)
+    w._require_reach(cut or things)
     if w._cut(cut, "Press", text):
         return
     for thing in switches:

@@ -170,3 +170,66 @@ def test_check_fails_on_a_reference_plan_that_does_not_reach_the_goal(sim, route
     reference_path(tasks).write_text(json.dumps({"id": "ok", "plan": [["Grasp", ["CoffeeMachine"]]]}) + "\n")
     out = cli(router_endpoint, "check", "--tasks", str(tasks))
     assert out.returncode == 1 and "[ok] reference plan fails" in out.stderr and "cannot be picked up" in out.stderr
+
+
+@pytest.fixture
+def unmoved(tmp_path):
+    """One task whose reference plan presses the coffee machine without moving to it."""
+    path = tmp_path / "unmoved.jsonl"
+    path.write_text(BAD_LINES[0] + "\n")
+    plan = "Step 1. Press the coffee machine button to turn it on (Target: coffee machine)"
+    reference_path(path).write_text(json.dumps({"id": "ok", "plan": plan}) + "\n")
+    return path
+
+
+def test_run_reports_both_verdicts_and_reach_makes_the_reach_one_the_headline(sim, router_endpoint, unmoved):
+    out = cli(router_endpoint, "run", "--tasks", str(unmoved), "--planner", "reference", "--json")
+    assert out.returncode == 0, out.stderr
+    res = json.loads(out.stdout)
+    task = res["tasks"][0]
+    assert task["success"] and not task["reach_success"]
+    assert "CoffeeMachine is not within reach" in task["reach_counterfactual"][0]["reason"]
+    summary = res["summary"]
+    assert (summary["success_rate"], summary["reach_success_rate"]) == (1.0, 0.0)
+    assert summary["per_room"]["Kitchen"]["reach_success_rate"] == 0.0
+    assert summary["room_avg_reach_success_rate"] == 0.0 and res["run"]["reach"] is False
+    table = cli(router_endpoint, "run", "--tasks", str(unmoved), "--planner", "reference")
+    assert "| reference / truth | 100.00 | – | – | – | 100.00 |" in table.stdout
+    assert "| reference / truth (reach) | 0.00 | – | – | – | 0.00 |" in table.stdout
+    strict = cli(router_endpoint, "run", "--tasks", str(unmoved), "--planner", "reference", "--reach")
+    assert strict.returncode == 0, strict.stderr
+    assert "| reference / truth | 0.00 | – | – | – | 0.00 |" in strict.stdout  # the headline row
+    assert "| reference / truth (lenient) | 100.00 | – | – | – | 100.00 |" in strict.stdout
+    assert "Headline (first row): the reach rule" in strict.stdout
+
+
+def test_compare_and_check_take_reach(sim, router_endpoint, unmoved, tmp_path):
+    args = ["compare", "--tasks", str(unmoved), "--configs", "reference", "--reach", "--out", str(tmp_path / "cmp")]
+    out = cli(router_endpoint, *args, "--json")
+    assert out.returncode == 0, out.stderr
+    summary = json.loads(out.stdout.strip().splitlines()[-1])["reference"]
+    assert (summary["success_rate"], summary["reach_success_rate"]) == (1.0, 0.0)
+    assert "reference: reach success 0.00 %" in out.stderr  # the headline first
+    table = (tmp_path / "cmp" / "comparison.md").read_text()
+    assert "| reference | 0.00 |" in table and "| reference (lenient) | 100.00 |" in table
+    check = cli(router_endpoint, "check", "--tasks", str(unmoved))
+    assert check.returncode == 0 and "1 reference plans succeed (0 with reach)" in check.stdout
+    strict = cli(router_endpoint, "check", "--tasks", str(unmoved), "--reach")
+    assert strict.returncode == 1 and "[ok] reference plan fails with --reach" in strict.stderr
+    assert "not within reach" in strict.stderr
+
+
+def test_help_explains_reach():
+    for command in ("run", "compare"):
+        out = subprocess.run([TAPA_EVAL, command, "--help"], capture_output=True, text=True, timeout=60)
+        assert out.returncode == 0 and "--reach" in out.stdout and "headline" in out.stdout
+        assert "lenient" in out.stdout
+
+
+def test_judge_one_plan_shows_both_verdicts(sim, router_endpoint):
+    plan = "Step 1. Press the coffee machine button to turn it on (Target: coffee machine)"
+    args = ["judge", "--scene", "FloorPlan21", "--plan", "-", "--goal", '[["on", "CoffeeMachine"]]']
+    out = cli(router_endpoint, *args, stdin=plan)
+    assert out.returncode == 0, out.stderr
+    assert "success: True" in out.stdout and "with reach: executable: False" in out.stdout
+    assert "reach: the CoffeeMachine is not within reach" in out.stdout

@@ -243,3 +243,130 @@ def test_grasping_what_is_held_changes_nothing():
     act(world, "Grasp", "apple")
     assert act(world, "Grasp", "plate").status == "ok"  # "plate" also means Bowl, but the plate is in hand
     assert sorted(world.hands) == ["Apple|0", "Plate|0"]
+
+
+# --- the reach rule (World(..., reach=True); off by default) ---------------------------------------
+
+
+@pytest.fixture
+def near() -> World:
+    return World(kitchen(), reach=True)
+
+
+def test_reach_is_off_by_default_and_in_the_planners_checker(world):
+    from tapa_shared.actions import PlanChecker
+    from tapa_shared.schemas import PlanStep
+
+    assert not world.reach and act(world, "Grasp", "apple").status == "ok"  # no Move needed
+    checker = PlanChecker(["Apple", "CounterTop"])
+    assert not checker.world.reach
+    step = PlanStep(index=1, action="Grasp", targets=["Apple"], text="Grasp the apple")
+    assert checker.check(step).status == "ok"
+
+
+def test_a_grasp_without_a_move_is_counterfactual_only_with_reach(world, near):
+    assert act(world, "Grasp", "apple").status == "ok"
+    out = act(near, "Grasp", "apple")
+    assert out.status == "counterfactual" and near.hands == []
+    assert out.reason == (
+        "the Apple is not within reach: Move to it (or to the CounterTop it is on) first; the agent has not moved yet"
+    )
+
+
+def test_moving_to_the_counter_top_reaches_the_apple_on_it(near):
+    assert act(near, "Move", "counter top").status == "ok"
+    assert act(near, "Grasp", "apple").status == "ok"
+    assert act(near, "Place", "apple", "plate").status == "ok"  # the plate is on the counter too
+    assert act(near, "Grasp", "microwave").status == "counterfactual"  # reachable, but not pickupable
+
+
+def test_moving_to_the_object_or_to_what_rests_on_a_receptacle_reaches_it(near):
+    act(near, "Move", "apple")
+    assert act(near, "Grasp", "apple").status == "ok"
+    assert act(near, "Place", "apple", "counter").status == "ok"  # the counter the apple stood on
+    act(near, "Move", "microwave")  # the microwave stands on the counter top
+    assert act(near, "Pull", "microwave", text="Pull the microwave door open").status == "ok"
+    assert act(near, "Place", "counter").status == "counterfactual"  # nothing held: the lenient reason
+    act(near, "Grasp", "bread")  # on the counter, not on the microwave: out of reach
+    assert near.hands == []
+
+
+def test_moving_elsewhere_makes_it_unreachable_again(near):
+    act(near, "Move", "counter top")
+    act(near, "Move", "fridge")
+    out = act(near, "Grasp", "apple")
+    assert out.status == "counterfactual"
+    assert out.reason == (
+        "the Apple is not within reach: Move to it (or to the CounterTop it is on) first; the agent is at the Fridge"
+    )
+    assert act(near, "Pull", "fridge", text="Pull the fridge door open").status == "ok"
+    egg = act(near, "Grasp", "egg")  # in the fridge the agent stands at
+    assert egg.status == "ok" and near.holds("holding", [("Egg",)])
+    cabinet = act(near, "Push", "cabinet", text="Push the cabinet door open")
+    assert cabinet.status == "counterfactual" and "Cabinet is not within reach" in cabinet.reason
+
+
+def test_held_objects_are_always_within_reach(near):
+    act(near, "Move", "counter")
+    act(near, "Grasp", "kettle")
+    act(near, "Grasp", "knife")
+    act(near, "Move", "light switch")
+    assert act(near, "Lift", "kettle").status == "ok"
+    assert act(near, "Align", "knife").status == "ok"
+    assert act(near, "Rotate", "kettle").status == "ok"
+    pour = act(near, "Pour", "kettle", "pot")  # the pot is on the stove: out of reach
+    assert pour.status == "counterfactual" and "Pot is not within reach" in pour.reason
+    act(near, "Move", "stove burner")
+    assert act(near, "Pour", "kettle", "pot").status == "ok"
+    assert act(near, "Release", "knife").status == "ok"
+
+
+def test_the_person_is_within_reach_after_a_move_to_the_person(near):
+    act(near, "Move", "counter")
+    act(near, "Grasp", "apple")
+    out = act(near, "Place", "apple", "person")
+    assert out.status == "counterfactual" and out.reason.startswith("the person is not within reach")
+    assert "the agent is at the CounterTop" in out.reason
+    assert act(near, "Release", "apple", "person").status == "counterfactual"
+    act(near, "Move", "person")
+    assert act(near, "Place", "apple", "person").status == "ok"
+    assert near.holds("delivered", [("Apple",)])
+    assert act(near, "Grasp", "bread").status == "counterfactual"  # the person is not the counter
+
+
+def test_a_step_the_lenient_rule_refuses_keeps_its_reason_with_reach(near):
+    out = act(near, "Grasp", "fridge")
+    assert out.status == "counterfactual" and "Fridge cannot be picked up" in out.reason
+    held = act(near, "Place", "apple", "plate")
+    assert "Apple is not held" in held.reason
+
+
+def test_the_parts_of_a_fixture_are_within_reach_of_each_other(near):
+    act(near, "Move", "counter")
+    act(near, "Grasp", "kettle")
+    act(near, "Move", "sink")
+    act(near, "Place", "kettle", "sink")
+    assert act(near, "Rotate", "faucet", text="Rotate the faucet to turn on the water").status == "ok"
+    assert near.holds("filled", [("Kettle",)])
+    act(near, "Move", "pot")  # on the stove burner: its knobs are at hand
+    assert act(near, "Rotate", "stove knob", text="Turn on the burner").status == "ok"
+
+
+def test_with_reach_the_instance_within_reach_is_chosen():
+    scene = [*kitchen(), obj("Apple", "PS", on="Fridge|0", n=1)]
+    near = World(scene, reach=True)
+    act(near, "Move", "fridge")
+    assert act(near, "Grasp", "apple").status == "ok" and near.hands == ["Apple|1"]
+    lenient = World(scene)
+    act(lenient, "Move", "fridge")
+    act(lenient, "Grasp", "apple")
+    assert lenient.hands == ["Apple|0"]  # the lenient judge's choice is unchanged: by id
+
+
+def test_a_held_remote_reaches_the_television():
+    scene = [obj("Sofa", "R"), obj("Television", "T"), obj("RemoteControl", "P", on="Sofa|0")]
+    near = World(scene, reach=True)
+    act(near, "Move", "sofa")
+    act(near, "Grasp", "remote")
+    out = act(near, "Press", "remote", "tv", text="Press the remote's power button to turn on the TV")
+    assert out.status == "ok" and near.holds("on", [("Television",)])

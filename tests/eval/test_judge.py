@@ -201,3 +201,49 @@ def test_a_cannot_for_a_feasible_task_is_a_failure():
     verdict = judge(COFFEE, "cannot: no mug was found", kitchen())
     assert (verdict.success, verdict.executable, verdict.cannot) == (False, False, "cannot: no mug was found")
     assert verdict.goals_met == 0
+
+
+# --- both verdicts: lenient and with the reach rule ---------------------------------------------------
+
+
+NAVIGATED_COFFEE = """Step 1. Move to the mug (Target: mug)
+Step 2. Grasp a mug (Target: mug)
+Step 3. Move to the coffee machine (Target: coffee machine)
+Step 4. Place the mug in the coffee machine (Target: mug, coffee machine)
+Step 5. Press the button to turn on the coffee machine (Target: coffee machine)
+Done"""
+
+
+def test_a_plan_that_grasps_without_moving_succeeds_only_leniently():
+    verdict = judge(COFFEE, "Step 1. Grasp a mug (Target: mug)\n" + NAVIGATED_COFFEE.split("\n", 2)[2], kitchen())
+    assert verdict.success and verdict.executable and not verdict.counterfactual
+    assert not verdict.reach_success and not verdict.reach_executable
+    first = verdict.reach_counterfactual[0]
+    assert (first.step, first.action) == (1, "Grasp")
+    assert first.reason.startswith("the Mug is not within reach: Move to it (or to the Cabinet it is in) first")
+    assert (verdict.steps[0].status, verdict.steps[0].reach_status) == ("ok", "counterfactual")
+    assert verdict.reach_goals_met == 1  # the machine runs, but the mug never left the cabinet
+
+
+def test_a_plan_that_navigates_succeeds_both_ways():
+    verdict = judge(COFFEE, NAVIGATED_COFFEE, kitchen())
+    assert verdict.success and verdict.reach_success
+    assert verdict.reach_counterfactual == [] and verdict.reach_goals_met == verdict.goals_total == 2
+    assert {s.reach_status for s in verdict.steps} == {"ok"}
+
+
+def test_the_reach_verdict_of_a_cannot_answer_is_the_lenient_one():
+    right = judge(APPLE_IN_FRIDGE, "cannot: no apple was found", kitchen())
+    assert right.success and right.reach_success
+    wrong = judge(COFFEE, "cannot: no mug was found", kitchen())
+    assert not wrong.success and not wrong.reach_success
+
+
+def test_both_verdicts_survive_the_results_json():
+    import msgspec
+
+    from tapa_eval.judge import Verdict
+
+    verdict = judge(COFFEE, "Step 1. Grasp a mug (Target: mug)", kitchen())
+    again = msgspec.json.decode(msgspec.json.encode(verdict), type=Verdict)
+    assert again == verdict and again.reach_counterfactual[0].action == "Grasp"

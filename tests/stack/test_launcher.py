@@ -7,6 +7,7 @@ import os
 import signal
 import subprocess
 
+import httpx
 import psutil
 import pytest
 
@@ -71,6 +72,16 @@ def test_up_status_down_with_two_detectors_and_two_planners(tmp_path):
         plan = _tapa(["plan", "Turn on the TV", "--objects", "Television,Sofa", "--json"], env, 120)
         assert plan.returncode == 0, plan.stderr
         assert json.loads(plan.stdout)["plan"]["steps"]
+        # Cancellation under the ACL: the gateway's tapa/cancel/<id> reaches the planner working on it.
+        url = f"http://127.0.0.1:{env['TAPA_GATEWAY_HTTP_PORT']}"
+        options = {"grammar": False, "temperature": 2.0, "max_tokens": 2048, "needs": False, "verify": False}
+        body = {"instruction": "Watch TV", "objects": ["Television", "Sofa"], "options": options}
+        job = httpx.post(f"{url}/v1/plans", params={"wait": "false"}, json=body, timeout=30).json()["id"]
+        assert wait_until(lambda: httpx.get(f"{url}/v1/plans/{job}").json()["objects"], 30)
+        assert httpx.delete(f"{url}/v1/plans/{job}", timeout=30).json()["status"] == "cancelled"
+        logs = list((tmp_path / "run" / "logs").glob("planner*.log"))
+        said = lambda: any(f"request {job} was cancelled" in p.read_text(errors="replace") for p in logs)  # noqa: E731
+        assert logs and wait_until(said, 15), "the planner never heard the cancel (is tapa/cancel/* allowed?)"
         anonymous = BusConfig(connect=[env["TAPA_BUS_CONNECT"]], connect_timeout_s=2)
         with pytest.raises(TapaError):
             bus.open_session(anonymous, "intruder").close()

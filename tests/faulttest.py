@@ -62,9 +62,18 @@ def key_of(endpoint: Endpoint, session: zenoh.Session) -> str:
     return endpoint.key(**parts)
 
 
-def ask(session: zenoh.Session, key: str, data: bytes, encoding: str | None, timeout: float = 60.0) -> str:
+def ask(
+    session: zenoh.Session,
+    key: str,
+    data: bytes,
+    encoding: str | None,
+    timeout: float = 60.0,
+    attachment: bytes | None = None,
+) -> str:
     """Send ``data`` as it is; the final reply's type name, the error reply's code, or ``NO_REPLY``."""
     kwargs: dict[str, Any] = {} if encoding is None else {"encoding": zenoh.Encoding(encoding)}
+    if attachment is not None:
+        kwargs["attachment"] = attachment
     replies = session.get(key, payload=data, timeout=timeout, consolidation=zenoh.ConsolidationMode.NONE, **kwargs)
     outcome = NO_REPLY
     for reply in replies:

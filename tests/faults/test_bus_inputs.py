@@ -42,3 +42,15 @@ def test_hostile_payloads_get_the_right_error_code(fault_stack, fault_client, en
     got = ask(fault_client, key_of(endpoint, fault_client), make(max_request_bytes(endpoint.owner)), encoding)
     assert got == code if code else got in INPUT_CODES, f"{endpoint.name} answered {got!r} to {case}"
     assert not failed(fault_stack), "a process died"
+
+
+# A request id (the query's attachment, tapa_shared.cancel) that cannot be one: refused before any work.
+BAD_IDS = {"slash": b"a/b", "long": b"x" * 65, "not_ascii": b"\xff\xfe", "empty": b"", "star": b"**"}
+
+
+@pytest.mark.parametrize("attachment", BAD_IDS.values(), ids=list(BAD_IDS))
+@pytest.mark.parametrize("endpoint", keys.ENDPOINTS, ids=lambda e: e.name)
+def test_a_bad_request_id_is_invalid_on_every_queryable(fault_stack, fault_client, endpoint: Endpoint, attachment):
+    got = ask(fault_client, key_of(endpoint, fault_client), codec.encode({"v": 1}), MSGPACK, attachment=attachment)
+    assert got == "invalid", f"{endpoint.name} answered {got!r} to the request id {attachment!r}"
+    assert not failed(fault_stack), "a process died"

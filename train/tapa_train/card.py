@@ -11,7 +11,12 @@ from .dataset import file_hash, read
 
 
 def family_of(name: str) -> str:
-    return "compound (two tasks)" if "+" in name else name or "(none)"
+    parts = name.count("+") + 1
+    return (
+        f"compound ({'two' if parts == 2 else 'three' if parts == 3 else parts} tasks)"
+        if parts > 1
+        else name or "(none)"
+    )
 
 
 def write_card(dataset: str | Path, out_dir: str | Path, filter_report: dict | None = None) -> Path:

@@ -285,8 +285,9 @@ _ENDINGS = re.compile(r"[.?!] ")
 
 
 def part_text(fam: Family, binding: dict[str, str], rng: random.Random, alias_share: float) -> str:
-    """One sub-request: a one-sentence phrasing that names an object, without final punctuation."""
-    fits = [p for p in fam.phrasings if placeholders(p) and not _ENDINGS.search(bare(p))]
+    """One sub-request: a one-clause phrasing (no comma, one sentence) that names an object, without
+    final punctuation."""
+    fits = [p for p in fam.phrasings if placeholders(p) and not _ENDINGS.search(bare(p)) and "," not in p]
     imperative = [p for p in fits if is_imperative(p)]
     pool = imperative if imperative and rng.random() < 0.7 else fits or list(fam.phrasings)
     return re.sub(r",? please$", "", bare(rng.choice(pool).format(**spoken(binding, rng, alias_share))))

@@ -13,7 +13,7 @@ PARTS := shared services/sim services/detector services/explorer services/planne
 PYPROJECTS := $(wildcard $(addsuffix /pyproject.toml,$(PARTS)))
 EDITABLE := $(foreach p,$(dir $(PYPROJECTS)),-e $(p))
 
-.PHONY: install demo test lint format bench fuzz compose-check browser clean
+.PHONY: install demo test lint format bench fuzz compose-check browser clean podman images test-images compose-demo
 
 install: $(STAMP)
 
@@ -43,21 +43,47 @@ format: $(STAMP)
 	$(BIN)/ruff check --fix .
 	$(BIN)/ruff format .
 
-# docker-compose 1.29.2 validates compose.yaml; it needs an old PyYAML, so it gets its own venv.
-.venv-compose/.installed:
-	$(PYTHON) -m venv .venv-compose
-	.venv-compose/bin/pip install --disable-pip-version-check "cython<3" wheel setuptools
-	.venv-compose/bin/pip install --disable-pip-version-check --no-build-isolation pyyaml==5.4.1
-	.venv-compose/bin/pip install --disable-pip-version-check docker-compose==1.29.2
+# docker-compose 1.29.2 validates compose.yaml and runs it (make compose-demo); it needs an old PyYAML,
+# so it gets its own venv, pinned by constraints-compose.txt.
+.venv-compose/.installed: constraints-compose.txt
+	@test -x .venv-compose/bin/python || $(PYTHON) -m venv .venv-compose
+	.venv-compose/bin/pip install --disable-pip-version-check -c constraints-compose.txt "cython<3" wheel setuptools
+	.venv-compose/bin/pip install --disable-pip-version-check -c constraints-compose.txt --no-build-isolation pyyaml
+	.venv-compose/bin/pip install --disable-pip-version-check -c constraints-compose.txt docker-compose
 	@touch $@
 
 compose-check: .venv-compose/.installed $(STAMP)
+
+# Containers, with podman (README, "Compose"): its settings for this project are in one file,
+# deploy/podman/containers.conf. podman and runc, netavark and aardvark-dns (names on container
+# networks) and mmdebstrap (the base image, from Debian packages) are installed from Debian when missing.
+export CONTAINERS_CONF ?= $(CURDIR)/deploy/podman/containers.conf
+PODMAN_PACKAGES := podman runc netavark aardvark-dns mmdebstrap
+
+podman:
+	@(command -v podman && command -v runc && command -v mmdebstrap \
+	  && test -x /usr/lib/podman/netavark -a -x /usr/lib/podman/aardvark-dns) >/dev/null \
+	  || (apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends \
+	      $(PODMAN_PACKAGES) >/dev/null)
+
+# The six images (localhost/tapa-<part>:latest); the base is built once, layers are cached.
+images: podman
+	deploy/podman/images.sh
+
+# Only the images tests/test_containers.py runs.
+test-images: podman
+	deploy/podman/images.sh router sim detector
+
+# compose.yaml, run by docker-compose against podman's Docker API: up with 3 detectors, one plan over
+# HTTP and one over Zenoh, down and up again (the gateway's SQLite volume keeps the history), down.
+compose-demo: images .venv-compose/.installed
+	deploy/podman/compose-demo.sh
 
 # Debian's chromium for the web-page test (Playwright drives it; no browser download).
 browser:
 	@test -x /usr/bin/chromium || (apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium >/dev/null)
 
-test: $(STAMP) .venv-compose/.installed browser lint
+test: $(STAMP) .venv-compose/.installed browser lint test-images
 	$(BIN)/python -m pytest -q -n 2 --dist loadfile
 
 bench: $(STAMP)

@@ -108,6 +108,7 @@ def row(label: str, s: dict) -> str:
     compound = extra.get("compound_success_rate")
     return (
         f"{label:<58} {rooms}  avg {100 * s['room_avg_success_rate']:6.2f}  "
+        f"reach {100 * s.get('room_avg_reach_success_rate', 0.0):6.2f}  "
         f"halluc {100 * s['hallucination_rate']:5.1f}  counterf {100 * s['counterfactual_rate']:5.1f}  "
         f"compound {'  –  ' if compound is None else f'{100 * compound:5.1f}'}  "
         f"p50 {extra.get('plan_p50_s') or 0:5.2f} s"

@@ -19,6 +19,8 @@ import os
 import statistics
 from pathlib import Path
 
+from planner_bench import pct  # the benchmarks folder is the script's own, first on sys.path
+
 from tapa_planner.config import PlannerConfig  # first: tapa_planner sets OMP_WAIT_POLICY for llama.cpp
 from tapa_planner.planner import Planner
 from tapa_shared.actions import PlanChecker
@@ -27,12 +29,6 @@ from tapa_shared.schemas import PlanOptions, PlanReply, PlanRequest
 ROOT = Path(__file__).resolve().parents[1]
 PAIRS = ROOT / "benchmarks" / "data" / "planner_pairs.json"
 RESULTS = ROOT / "benchmarks" / "results" / "verify.json"
-
-
-def pct(values: list[float], q: float) -> float:
-    """Nearest-rank percentile (q in 0..100) of a non-empty list."""
-    ordered = sorted(values)
-    return ordered[max(0, min(len(ordered) - 1, round(q / 100 * len(ordered) + 0.5) - 1))]
 
 
 def failing_steps(reply: PlanReply) -> int:

@@ -1,0 +1,94 @@
+#!/usr/bin/env bash
+# `make compose-demo`: the project's compose.yaml, run by docker-compose 1.29.2 against podman's
+# Docker-compatible API (`podman system service`, started here on a socket of its own and stopped at
+# the end). Up with 3 detectors; one plan over the gateway's published HTTP port and one over Zenoh
+# (`tapa plan` inside the gateway's container, which reaches the router by its name); `down` and `up`
+# again: the gateway's SQLite volume still holds both plans; then `down` (the volume stays, as in
+# Docker; `docker-compose down -v` removes it). Images: `make images` (tagged here with the names
+# docker-compose gives images it builds, so `up --no-build` runs them).
+set -euo pipefail
+cd "$(dirname "$0")/../.."
+export CONTAINERS_CONF="${CONTAINERS_CONF:-$PWD/deploy/podman/containers.conf}"
+PROJECT=${COMPOSE_PROJECT_NAME:-tapa}
+PORT=8080  # compose.yaml publishes the gateway on 127.0.0.1:8080
+INSTRUCTION=${TAPA_DEMO_INSTRUCTION:-I want to watch TV}
+SCENE=${TAPA_DEMO_SCENE:-FloorPlan201}
+RUN=$PWD/.tapa/compose-demo
+mkdir -p "$RUN"
+SOCKET=$RUN/podman.sock
+export DOCKER_HOST=unix://$SOCKET
+COMPOSE=(.venv-compose/bin/docker-compose --project-name "$PROJECT" --file compose.yaml)
+start=$SECONDS
+say() { echo "compose-demo [$((SECONDS - start)) s]: $*" >&2; }
+
+podman system service --time=0 "$DOCKER_HOST" >"$RUN/podman-service.log" 2>&1 &
+service_pid=$!
+cleanup() {
+    local rc=$?
+    if [ $rc -ne 0 ]; then
+        say "failed (exit $rc); the last lines of each container's log:"
+        for c in $(podman ps -a --filter "label=com.docker.compose.project=$PROJECT" --format '{{.Names}}'); do
+            echo "--- $c" >&2
+            podman logs --tail 15 "$c" >&2 || true
+        done
+        "${COMPOSE[@]}" down >/dev/null 2>&1 || true
+    fi
+    kill "$service_pid" 2>/dev/null || true
+    wait "$service_pid" 2>/dev/null || true
+    exit $rc
+}
+trap cleanup EXIT
+for _ in $(seq 100); do [ -S "$SOCKET" ] && break; sleep 0.1; done
+
+for part in router sim detector explorer planner gateway; do
+    podman tag "localhost/tapa-$part:latest" "${PROJECT}_$part:latest"
+done
+
+healthy() {  # every service behind the gateway alive, with N detectors
+    curl -sf "http://127.0.0.1:$PORT/healthz" 2>/dev/null | python3 2>/dev/null -c "
+import json, sys
+h = json.load(sys.stdin)
+sys.exit(0 if h['status'] == 'ok' and len(h['services']['detector']) >= $1 else 1)"
+}
+up() {
+    "${COMPOSE[@]}" up --detach --no-build "$@"
+    say "waiting for every service (the gateway's /healthz)"
+    for _ in $(seq 240); do healthy "${DETECTORS:-1}" && return 0; sleep 0.5; done
+    curl -s "http://127.0.0.1:$PORT/healthz" >&2 || true
+    return 1
+}
+
+"${COMPOSE[@]}" down --remove-orphans >/dev/null 2>&1 || true
+say "compose up, 3 detectors"
+DETECTORS=3 up --scale detector=3
+"${COMPOSE[@]}" ps
+curl -s "http://127.0.0.1:$PORT/healthz"; echo
+
+say "a plan over HTTP: POST 127.0.0.1:$PORT/v1/plans"
+http_plan=$(curl -sf "http://127.0.0.1:$PORT/v1/plans" -H 'content-type: application/json' \
+    -d "{\"instruction\": \"$INSTRUCTION\", \"scene\": \"$SCENE\"}")
+echo "$http_plan" | python3 -c "
+import json, sys
+r = json.load(sys.stdin)
+print('objects:', ', '.join(r['objects']))
+for i, step in enumerate(r['plan']['steps'], 1):
+    print(f'  {i}. ' + step['text'])" || { echo "$http_plan"; exit 1; }
+http_id=$(echo "$http_plan" | python3 -c "import json, sys; print(json.load(sys.stdin)['request_id'])")
+
+say "a plan over Zenoh: tapa plan, in the gateway's container, to tapa/plan through the router"
+"${COMPOSE[@]}" exec -T gateway tapa plan "$INSTRUCTION" --scene "$SCENE"
+
+say "compose down, then up: the gateway's volume keeps its SQLite history"
+"${COMPOSE[@]}" down
+DETECTORS=3 up --scale detector=3
+history=$(curl -sf "http://127.0.0.1:$PORT/v1/history")
+echo "$history" | python3 -c "
+import json, sys
+h = json.load(sys.stdin)
+ids = [row['id'] for row in h]
+assert '$http_id' in ids, f'plan $http_id not in the history after down/up: {ids}'
+print(f'history after down/up: {len(ids)} plans, the HTTP one ($http_id) among them')"
+
+say "compose down"
+"${COMPOSE[@]}" down
+say "done"

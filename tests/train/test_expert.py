@@ -220,7 +220,7 @@ def test_recipe_carries_the_mix(monkeypatch):
 
     data = recipe.load("default").data
     assert data.mix() == expert.Mix(
-        compound_share=0.35, three_part_share=0.25, perception_share=0.3, dress_share=0.6, alias_share=0.35
+        compound_share=0.6, three_part_share=0.25, perception_share=0.3, dress_share=0.6, alias_share=0.35
     )
     monkeypatch.setenv("TAPA_DATA_PERCEPTION_SHARE", "0.5")
     assert recipe.load("default").data.mix().perception_share == 0.5

@@ -54,14 +54,15 @@ format: $(STAMP)
 
 compose-check: .venv-compose/.installed $(STAMP)
 
-# Containers, with podman (README, "Compose"): its settings for this project are in one file,
+# Containers, with podman (README, "Containers: compose"): its settings for this project are in one file,
 # deploy/podman/containers.conf. podman and runc, netavark and aardvark-dns (names on container
-# networks) and mmdebstrap (the base image, from Debian packages) are installed from Debian when missing.
+# networks) with the iptables it drives, and mmdebstrap (the base image, from Debian packages) are
+# installed from Debian when missing.
 export CONTAINERS_CONF ?= $(CURDIR)/deploy/podman/containers.conf
-PODMAN_PACKAGES := podman runc netavark aardvark-dns mmdebstrap
+PODMAN_PACKAGES := podman runc netavark aardvark-dns iptables mmdebstrap
 
 podman:
-	@(command -v podman && command -v runc && command -v mmdebstrap \
+	@(command -v podman && command -v runc && command -v mmdebstrap && command -v iptables \
 	  && test -x /usr/lib/podman/netavark -a -x /usr/lib/podman/aardvark-dns) >/dev/null \
 	  || (apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends \
 	      $(PODMAN_PACKAGES) >/dev/null)

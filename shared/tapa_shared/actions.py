@@ -620,6 +620,10 @@ def type_objects(types: Iterable[str]) -> list[ObjectInfo]:
     return out
 
 
+def _with_fixture(object_type: str) -> tuple[str, ...]:
+    return tuple(dict.fromkeys((object_type, *ithor.SAME_FIXTURE.get(object_type, ()))))
+
+
 class PlanChecker:
     """A plan's steps applied one by one to the symbolic state of the object list it was planned from.
 
@@ -634,5 +638,6 @@ class PlanChecker:
         self.world = World(type_objects(listed), opened)
 
     def check(self, step: PlanStep) -> Outcome:
-        targets = [Resolution(t, person=True) if t == PERSON else Resolution(t, (t,)) for t in step.targets]
+        """Apply ``step``; a target may be any listed part of its fixture ("sink": the basin to place in)."""
+        targets = [Resolution(t, person=True) if t == PERSON else Resolution(t, _with_fixture(t)) for t in step.targets]
         return self.world.step(step.action, step.text, targets)

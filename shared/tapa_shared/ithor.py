@@ -86,6 +86,14 @@ FLAG_SETS: dict[str, frozenset[str]] = {
     "sliceable": SLICEABLE,
     "receptacle": RECEPTACLE,
 }
+# Types that are parts of one fixture, so a plan may name either (the sink and its basin, the tub and
+# its basin); the judge's alias table reads them so too. Best receptacle first.
+SAME_FIXTURE: dict[str, tuple[str, ...]] = {
+    "Sink": ("SinkBasin", "Sink"),
+    "SinkBasin": ("SinkBasin", "Sink"),
+    "Bathtub": ("BathtubBasin", "Bathtub"),
+    "BathtubBasin": ("BathtubBasin", "Bathtub"),
+}
 # The openable types whose instances start open in the floor plans (every box and laptop; no other).
 OPEN_AT_START = frozenset({"Box", "Laptop"})
 _KNOWN = frozenset(OBJECT_TYPES)

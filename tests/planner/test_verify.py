@@ -10,7 +10,7 @@ from tapa_planner.config import PlannerConfig
 from tapa_planner.greedy import GreedyDecoder, GreedyGrammar
 from tapa_planner.planner import Planner
 from tapa_shared.actions import PlanChecker
-from tapa_shared.schemas import PlanOptions, PlanRequest
+from tapa_shared.schemas import PlanOptions, PlanRequest, PlanStep
 
 # The tuned model's unchecked plan grasps the plant, which AI2-THOR's plants do not allow.
 PLANT = PlanRequest(
@@ -77,3 +77,21 @@ def test_when_the_resamples_run_out_the_step_is_kept_and_the_plan_says_unverifie
 def test_sampled_decoding_is_not_verified(planner: Planner):
     reply = planner.plan(_request(temperature=0.7, seed=3))
     assert reply.verified is False and reply.resamples == 0 and reply.rejected == []
+
+
+def test_when_every_resample_fails_the_models_own_first_line_is_put_back(planner: Planner):
+    unchecked = planner.plan(_request(verify=False))
+    first_failing = next(i for i, s in enumerate(unchecked.steps) if _failing(PLANT.objects, unchecked.steps[: i + 1]))
+    once = Planner(PlannerConfig(verify_resamples=1), model=planner.model)
+    reply = once.plan(_request())
+    assert reply.verified is False and reply.resamples >= 1 and len(reply.rejected) >= 2
+    assert reply.steps[: first_failing + 1] == unchecked.steps[: first_failing + 1]
+    assert reply.rejected[0].startswith(unchecked.raw.splitlines()[first_failing].strip())
+
+
+def test_a_sink_is_placed_into_through_its_basin():
+    """The planner names listed types; "the sink" may be its basin, as the judge reads it."""
+    checker = PlanChecker(["Cup", "Sink", "SinkBasin"])
+    assert checker.check(PlanStep(index=1, action="Grasp", targets=["Cup"], text="Grasp the cup")).status == "ok"
+    place = PlanStep(index=2, action="Place", targets=["Cup", "Sink"], text="Place the cup in the sink")
+    assert checker.check(place).status == "ok"

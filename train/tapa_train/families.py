@@ -17,7 +17,7 @@ import dataclasses
 import random
 from collections.abc import Callable
 
-from tapa_shared.ithor import ROOM_TYPES
+from tapa_shared.ithor import ROOM_TYPES, SAME_FIXTURE
 from tapa_shared.plans import PERSON, natural_name
 
 # Object classes by AI2-THOR's flags in the training plans (tests check them against the metadata).
@@ -35,8 +35,7 @@ SURFACES = (
     "Shelf", "SideTable", "Sofa", "Stool", "TVStand",
 )  # fmt: skip
 # Types the judge's alias table may take for one another: a goal accepts either.
-EQUIVALENT = {"Sink": ("SinkBasin", "Sink"), "SinkBasin": ("SinkBasin", "Sink"),
-              "Bathtub": ("BathtubBasin", "Bathtub"), "BathtubBasin": ("BathtubBasin", "Bathtub")}  # fmt: skip
+EQUIVALENT = SAME_FIXTURE
 BASINS = ("SinkBasin", "Sink", "BathtubBasin", "GarbageCan")
 FOOD = ("Apple", "Bread", "Egg", "Lettuce", "Potato", "Tomato")
 SLICEABLE = ("Apple", "Bread", "Lettuce", "Potato", "Tomato")

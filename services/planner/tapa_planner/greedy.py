@@ -20,6 +20,7 @@ import llama_cpp
 import numpy as np
 
 _TOKEN_DATA = np.dtype([("id", np.int32), ("logit", np.float32), ("p", np.float32)])
+_NO_TOP = (np.empty(0, np.int64), np.empty(0, np.float32))  # a token put back, not chosen: no alternatives
 
 
 class GreedyGrammar:
@@ -150,6 +151,15 @@ class GreedyDecoder:
         if ban is not None:
             self._bans.setdefault(keep, []).append((tuple(self.tokens[:keep]), ban))
         self._pending = [self._cut(keep)]
+        if self.grammar is not None:
+            self.grammar.reset(self.tokens)
+
+    def force(self, keep: int, tokens: Sequence[int]) -> None:
+        """Forget the sampled tokens after the first ``keep`` and take ``tokens`` in their place (a line
+        put back as it was first decoded); they are evaluated as one batch before the next token."""
+        self._pending = [self._cut(keep), *tokens]
+        self.tokens += tokens
+        self.top += [_NO_TOP] * len(tokens)
         if self.grammar is not None:
             self.grammar.reset(self.tokens)
 

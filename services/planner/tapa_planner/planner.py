@@ -375,6 +375,8 @@ class _Decoding:
         self.line_start = 0  # index of the first token of the line being decoded
         self.line_skip = 0  # bytes of that token that end the line before
         self.line_resamples = 0
+        self.first_try: tuple[str, list[int], list[bytes]] | None = None  # the line as first decoded
+        self.restored: tuple[str, bytes] | None = None
 
     def run(self, generator: Iterator[int]) -> _Decoded:
         """Decode what ``generator`` samples until the plan ends; ``out.raw`` is set whatever happens."""
@@ -415,6 +417,8 @@ class _Decoding:
                 if stop == _REWOUND:
                     pending = self._line_bytes()
                     break
+                if self.restored is not None:  # the line's first attempt was put back, and what followed it
+                    (line, pending), self.restored = self.restored, None
                 self.lines.append(line)
                 self._next_line(len(pending))
                 if stop:
@@ -444,6 +448,7 @@ class _Decoding:
         self.line_start = len(self.pieces) - (1 if carried else 0)
         self.line_skip = len(self.pieces[-1]) - carried if carried else 0
         self.line_resamples = 0
+        self.first_try = None
 
     def _line_bytes(self) -> bytes:
         """The bytes of the line being decoded, after a rewind (the decoder's tokens since its start)."""
@@ -459,14 +464,21 @@ class _Decoding:
         parsed = parse_plan(line, self.checked.objects)
         if parsed.done:
             return "done"
-        for step in parsed.steps:
-            if self.checker is not None:
-                outcome = self.checker.check(step)
-                if outcome.status == "counterfactual":
-                    out.rejected.append(f"{line.strip()}: {outcome.reason}")
-                    if not last and self._resample(line):
-                        return _REWOUND
-                    out.verified = False  # kept although it failed: the resamples ran out
+        for step in parsed.steps if self.checker is not None else ():
+            outcome = self.checker.check(step)
+            if outcome.status != "counterfactual":
+                continue
+            out.rejected.append(f"{line.strip()}: {outcome.reason}")
+            if self.first_try is None:
+                decoder = self.decoder
+                assert decoder is not None
+                self.first_try = (line, decoder.tokens[self.line_start :], self.pieces[self.line_start :])
+            if not last and self._resample(line):
+                return _REWOUND
+            out.verified = False  # the resamples ran out: the model's own first line is kept, unchecked
+            if self.line_resamples:
+                parsed = parse_plan(self._restore_first_try(), self.checked.objects)
+            break
         for name in parsed.unknown_targets:
             if name not in out.unknown:
                 out.unknown.append(name)
@@ -479,6 +491,16 @@ class _Decoding:
             if len(out.steps) + (self.guard.held is not None) >= self.options.max_steps:
                 return "max_steps"
         return None
+
+    def _restore_first_try(self) -> str:
+        """Put the line back as it was first decoded (the decoder's tokens too); return its text."""
+        assert self.first_try is not None and self.decoder is not None
+        line, tokens, pieces = self.first_try
+        self.decoder.force(self.line_start, tokens)
+        self.pieces[self.line_start :] = pieces
+        after = b"".join(pieces)[self.line_skip :].split(b"\n", 1)[1]  # the next line's start, if any
+        self.restored = (line, after)
+        return line
 
     def _resample(self, line: str) -> bool:
         """Take the failed step back and rewind the decoder into it; False when that is not allowed

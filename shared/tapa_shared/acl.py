@@ -90,6 +90,7 @@ def access_control(components: dict[str, Component] = COMPONENTS, upstream: str 
 def _private(path: Path, text: str) -> None:
     fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o600)
     with os.fdopen(fd, "w") as fh:
+        os.fchmod(fh.fileno(), 0o600)  # a file written before with other modes, rewritten
         fh.write(text)
 
 
@@ -127,6 +128,23 @@ class Credentials:
     @property
     def router_id_file(self) -> Path:
         return self.folder / "router-id"
+
+    @property
+    def api_token_file(self) -> Path:
+        """The gateway's HTTP API token (``GatewayConfig.api_token``), in a container deployment's folder."""
+        return self.folder / "api-token"
+
+    @classmethod
+    def deployment(cls, folder: Path, endpoint: str) -> Credentials:
+        """Everything a container deployment (compose, Kubernetes) keeps secret, new, in ``folder``.
+
+        ``create``'s passwords, logins and ACL for the router every process dials at ``endpoint``
+        (``tcp/router:7447``), and a fresh HTTP API token (``api_token_file``). Running it again
+        rotates them all.
+        """
+        made = cls.create(folder, [endpoint])
+        _private(made.api_token_file, secrets.token_urlsafe(24))
+        return made
 
     @classmethod
     def create(cls, folder: Path, endpoints: list[str], components: dict[str, Component] = COMPONENTS) -> Credentials:
@@ -168,6 +186,7 @@ class Credentials:
         components: dict[str, Component],
     ) -> Credentials:
         folder.mkdir(parents=True, exist_ok=True, mode=0o700)
+        folder.chmod(0o700)
         made = cls(folder)
         _private(made.endpoints_file, "\n".join(endpoints) + "\n")
         for name, password in passwords.items():

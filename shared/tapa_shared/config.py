@@ -3,6 +3,11 @@
 Each component declares a typed dataclass; ``load(BusConfig, "bus")`` fills it from the
 ``[bus]`` table of the file named by ``--config`` or ``$TAPA_CONFIG`` and then from
 variables ``TAPA_BUS_<FIELD>`` (lists are comma-separated, booleans true/false/1/0).
+
+A text field may instead be read from a file named by ``TAPA_<SECTION>_<FIELD>_FILE`` (for
+secrets: ``TAPA_BUS_PASSWORD_FILE=/run/secrets/...``, as Compose mounts them), so
+the value never sits in the environment; its trailing newline is dropped. A missing, unreadable or
+empty file, or both the variable and its ``_FILE`` set, is a ConfigError naming the variable.
 """
 
 from __future__ import annotations
@@ -116,8 +121,26 @@ def _check_type(value: Any, kind: Any, name: str) -> Any:
     return value
 
 
+def _read_secret(env: str) -> str:
+    """The text of the file that ``$env`` (a ``..._FILE`` variable) names, without its line end."""
+    path = Path(os.environ[env])
+    try:
+        text = path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise ConfigError(f"{env}={str(path)!r}: no such file") from None
+    except IsADirectoryError:
+        raise ConfigError(f"{env}={str(path)!r} is a directory, not a file") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ConfigError(f"{env}={str(path)!r} cannot be read: {exc}") from None
+    text = text.rstrip("\r\n")
+    if not text.strip():
+        raise ConfigError(f"{env}={str(path)!r} is empty")
+    return text
+
+
 def load(cls: type[T], section: str, path: str | os.PathLike | None = None, **overrides: Any) -> T:
-    """Build ``cls`` from defaults < TOML ``[section]`` < env ``TAPA_<SECTION>_<FIELD>`` < overrides."""
+    """Build ``cls`` from defaults < TOML ``[section]`` < env ``TAPA_<SECTION>_<FIELD>`` (or the file
+    named by ``TAPA_<SECTION>_<FIELD>_FILE``) < overrides."""
     table = read_file(path).get(section, {})
     hints = typing.get_type_hints(cls)
     names = {f.name for f in dataclasses.fields(cls)}
@@ -132,6 +155,12 @@ def load(cls: type[T], section: str, path: str | os.PathLike | None = None, **ov
         env = f"TAPA_{section.upper()}_{name.upper()}"
         if env in os.environ:
             values[name] = _parse_env(os.environ[env], hints[name], env)
+        if f"{env}_FILE" in os.environ:
+            if hints[name] is not str:
+                raise ConfigError(f"{env}_FILE: only a text field can be read from a file, {name} is not one")
+            if env in os.environ:
+                raise ConfigError(f"both {env} and {env}_FILE are set: give one")
+            values[name] = _read_secret(f"{env}_FILE")
         if overrides.get(name) is not None:
             values[name] = overrides[name]
     return cls(**values)

@@ -47,3 +47,44 @@ def test_bad_env_value(monkeypatch):
 def test_missing_file():
     with pytest.raises(ConfigError, match="does not exist"):
         load(BusConfig, "bus", "/nonexistent/tapa.toml")
+
+
+def test_a_text_field_from_a_file(tmp_path, monkeypatch):
+    """TAPA_<SECTION>_<FIELD>_FILE: a secret mounted as a file (compose.yaml's secrets), line end dropped."""
+    secret = tmp_path / "password"
+    secret.write_text("s3cret: with spaces \n")
+    monkeypatch.setenv("TAPA_BUS_PASSWORD_FILE", str(secret))
+    monkeypatch.setenv("TAPA_BUS_USER", "sim")
+    cfg = load(BusConfig, "bus")
+    assert (cfg.user, cfg.password) == ("sim", "s3cret: with spaces ")
+    assert load(BusConfig, "bus", password="given").password == "given", "an override still wins"
+
+
+@pytest.mark.parametrize(
+    "make, message",
+    [
+        (lambda p: None, "TAPA_BUS_PASSWORD_FILE='.*missing': no such file"),
+        (lambda p: p.mkdir(), "is a directory"),
+        (lambda p: p.write_text("\n"), "is empty"),
+        (lambda p: p.write_bytes(b"\xff\xfe"), "cannot be read"),
+    ],
+)
+def test_a_bad_or_missing_secret_file_is_explained(tmp_path, monkeypatch, make, message):
+    path = tmp_path / "missing"
+    make(path)
+    monkeypatch.setenv("TAPA_BUS_PASSWORD_FILE", str(path))
+    with pytest.raises(ConfigError, match=message):
+        load(BusConfig, "bus")
+
+
+def test_a_secret_file_and_its_variable_together_or_on_a_number_are_refused(tmp_path, monkeypatch):
+    path = tmp_path / "password"
+    path.write_text("x")
+    monkeypatch.setenv("TAPA_BUS_PASSWORD_FILE", str(path))
+    monkeypatch.setenv("TAPA_BUS_PASSWORD", "y")
+    with pytest.raises(ConfigError, match="both TAPA_BUS_PASSWORD and TAPA_BUS_PASSWORD_FILE"):
+        load(BusConfig, "bus")
+    monkeypatch.delenv("TAPA_BUS_PASSWORD")
+    monkeypatch.setenv("TAPA_BUS_CONNECT_TIMEOUT_S_FILE", str(path))
+    with pytest.raises(ConfigError, match="only a text field"):
+        load(BusConfig, "bus")

@@ -13,7 +13,7 @@ PARTS := shared services/sim services/detector services/explorer services/planne
 PYPROJECTS := $(wildcard $(addsuffix /pyproject.toml,$(PARTS)))
 EDITABLE := $(foreach p,$(dir $(PYPROJECTS)),-e $(p))
 
-.PHONY: install demo test lint format bench fuzz compose-check browser clean podman images test-images compose-demo
+.PHONY: install demo test lint format bench fuzz compose-check browser clean podman images test-images compose-demo compose-secrets
 
 install: $(STAMP)
 
@@ -75,9 +75,14 @@ images: podman
 test-images: podman
 	deploy/podman/images.sh router sim detector
 
-# compose.yaml, run by docker-compose against podman's Docker API: up with 3 detectors, one plan over
+# compose.yaml's secrets, new (again to rotate them, then `docker compose up --force-recreate`):
+# .tapa/compose-secrets/, owner only, and TAPA_COMPOSE_SECRETS in .env.
+compose-secrets: $(STAMP)
+	$(BIN)/python deploy/compose/make_secrets.py
+
+# compose.yaml, run by docker-compose against podman's Docker API: fresh secrets, up with 3 detectors, one plan over
 # HTTP and one over Zenoh, down and up again (the gateway's SQLite volume keeps the history), down.
-compose-demo: images .venv-compose/.installed
+compose-demo: images .venv-compose/.installed $(STAMP)
 	deploy/podman/compose-demo.sh
 
 # Debian's chromium for the web-page test (Playwright drives it; no browser download).

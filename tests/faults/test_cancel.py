@@ -237,7 +237,16 @@ def test_the_tapa_cli_interrupted_cancels_its_exploration(cancel_stack):
     stack, counter = cancel_stack
     before = counter.frames
     args = [str(VENV_BIN / "tapa"), "plan", "Make tea", "--scene", "FloorPlan3", "--grid", "0.5", "--rotation", "30"]
-    proc = subprocess.Popen(args, env=stack.env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, start_new_session=True)
+    proc = subprocess.Popen(
+        args,
+        env=stack.env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        start_new_session=True,
+        # As a terminal's Ctrl-C finds it: a test run started in the background (`make test &` from a
+        # script) has SIGINT ignored, a disposition children inherit, and then no Python takes it.
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
+    )
     try:
         assert wait_until(lambda: counter.frames >= before + 4, 60), proc.poll()
         proc.send_signal(signal.SIGINT)

@@ -76,21 +76,18 @@ def run_eval(env: dict, tasks: Path, objects: str, grammar: bool, out: Path, lim
     done = subprocess.run(args, env=env, capture_output=True, text=True, timeout=3600)
     if done.returncode != 0:
         raise RuntimeError(f"tapa-eval failed: {done.stderr[-2000:]}")
-    summary = json.loads(done.stdout)
-    summary["extra"] = extra_columns(tasks, out / "results.json")
-    return summary
+    results = json.loads(done.stdout)
+    results["summary"]["extra"] = extra_columns(tasks, results)
+    return results
 
 
-def extra_columns(tasks: Path, results: Path) -> dict:
-    """Success on the compound tasks (their ``tags``) and the median plan time, from the run's results."""
-    tags = {}
-    for line in tasks.read_text().splitlines():
-        if line.strip() and not line.lstrip().startswith("#"):
-            task = json.loads(line)
-            tags[task["id"]] = task.get("tags", [])
-    res = json.loads(results.read_text())
-    compound = [v["success"] for v in res["tasks"] if "compound" in tags.get(v["id"], []) and not v.get("infeasible")]
-    plan_s = sorted(t["plan"] for t in res["timings"]["per_task"].values())
+def extra_columns(tasks: Path, results: dict) -> dict:
+    """Success on the compound tasks (their ``tags``) and the median plan time, from a run's results."""
+    from tapa_eval.tasks import load_tasks
+
+    compound_ids = {t.id for t in load_tasks(tasks)[0] if "compound" in t.tags and not t.infeasible}
+    compound = [v["success"] for v in results["tasks"] if v["id"] in compound_ids]
+    plan_s = sorted(t["plan"] for t in results["timings"]["per_task"].values())
     return {
         "compound_n": len(compound),
         "compound_success_rate": round(sum(compound) / len(compound), 6) if compound else None,
@@ -159,7 +156,6 @@ def main() -> None:
                             out_dir = work / label.replace(" | ", "_").replace(" ", "")
                             summary = run_eval(env, SPLITS[split], objects, grammar, out_dir, args.limit)
                             results[label] = {"summary": summary, "seconds": round(time.perf_counter() - started, 1)}
-                            summary["summary"]["extra"] = summary.pop("extra")
                             print(row(label, summary["summary"]), flush=True)
                 finally:
                     stop(planner)

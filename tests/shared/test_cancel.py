@@ -62,6 +62,22 @@ def _answers(client: Client) -> bool:
         return False
 
 
+def _slow_call_in_thread(client, scope: cancel.Scope) -> tuple[threading.Thread, list]:
+    """The slow call made inside ``scope`` on a thread; its outcome (reply or TapaError) lands in the list."""
+    outcome: list = []
+
+    def ask() -> None:
+        with cancel.entered(scope):
+            try:
+                outcome.append(client.call(SLOW, schemas.PlanRequest(instruction="wait", objects=[])))
+            except TapaError as exc:
+                outcome.append(exc)
+
+    thread = threading.Thread(target=ask)
+    thread.start()
+    return thread, outcome
+
+
 def test_the_request_id_travels_with_every_call_made_for_the_request(slow_service):
     _, client, seen = slow_service
     with cancel.entered(cancel.Scope("job-1")):
@@ -73,17 +89,7 @@ def test_the_request_id_travels_with_every_call_made_for_the_request(slow_servic
 
 def test_a_cancel_put_stops_the_work_and_the_caller_hears_cancelled_at_once(slow_service, session):
     service, client, seen = slow_service
-    outcome: list = []
-
-    def ask() -> None:
-        with cancel.entered(cancel.Scope("job-2")):
-            try:
-                outcome.append(client.call(SLOW, schemas.PlanRequest(instruction="wait", objects=[])))
-            except TapaError as exc:
-                outcome.append(exc)
-
-    thread = threading.Thread(target=ask)
-    thread.start()
+    thread, outcome = _slow_call_in_thread(client, cancel.Scope("job-2"))
     assert wait_until(lambda: seen["ids"] == ["job-2"], 10)
     started = time.monotonic()
     Client(session, CALLER).cancel("job-2")  # another process's put: the service hears it on tapa/cancel/*
@@ -97,17 +103,7 @@ def test_a_cancel_put_stops_the_work_and_the_caller_hears_cancelled_at_once(slow
 def test_cancelling_the_callers_scope_ends_its_wait_and_tells_no_retry(slow_service):
     _, client, seen = slow_service
     scope = cancel.Scope("job-3")
-    outcome: list = []
-
-    def ask() -> None:
-        with cancel.entered(scope):
-            try:
-                client.call(SLOW, schemas.PlanRequest(instruction="wait", objects=[]))
-            except TapaError as exc:
-                outcome.append(exc)
-
-    thread = threading.Thread(target=ask)
-    thread.start()
+    thread, outcome = _slow_call_in_thread(client, scope)
     assert wait_until(lambda: seen["ids"] == ["job-3"], 10)
     started = time.monotonic()
     scope.cancel("the test gave up")  # local only: Zenoh's token ends the get, the service is not told

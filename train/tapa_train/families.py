@@ -34,8 +34,6 @@ SURFACES = (
     "ArmChair", "Bed", "Chair", "CoffeeTable", "CounterTop", "Desk", "DiningTable", "DogBed", "Dresser", "Ottoman",
     "Shelf", "SideTable", "Sofa", "Stool", "TVStand",
 )  # fmt: skip
-# Types the judge's alias table may take for one another: a goal accepts either.
-EQUIVALENT = SAME_FIXTURE
 BASINS = ("SinkBasin", "Sink", "BathtubBasin", "GarbageCan")
 FOOD = ("Apple", "Bread", "Egg", "Lettuce", "Potato", "Tomato")
 SLICEABLE = ("Apple", "Bread", "Lettuce", "Potato", "Tomato")
@@ -87,7 +85,7 @@ class PlanBuilder:
 
     def goal(self, predicate: str, *roles: str) -> None:
         args = [self.b[r] for r in roles]
-        self.goals.append([predicate, *(list(EQUIVALENT[a]) if a in EQUIVALENT else a for a in args)])
+        self.goals.append([predicate, *(list(SAME_FIXTURE[a]) if a in SAME_FIXTURE else a for a in args)])
 
     def init(self, predicate: str, *roles: str) -> None:
         self.inits.append([predicate, *(self.b[r] for r in roles)])

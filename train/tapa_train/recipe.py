@@ -32,13 +32,7 @@ class DataConfig:
     def mix(self):
         from .expert import Mix
 
-        return Mix(
-            compound_share=self.compound_share,
-            three_part_share=self.three_part_share,
-            perception_share=self.perception_share,
-            dress_share=self.dress_share,
-            alias_share=self.alias_share,
-        )
+        return Mix(**{f.name: getattr(self, f.name) for f in dataclasses.fields(Mix)})
 
 
 @dataclasses.dataclass

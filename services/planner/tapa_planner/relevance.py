@@ -49,9 +49,12 @@ def prompt_objects(instruction: str, objects: Sequence[str], order: str, limit: 
     """The list the prompt shows: ``order`` "given" or "relevance" (a stable sort by tier); at most
     ``limit`` objects (0: all), the least relevant dropped first and a needed one never."""
     check_order(order)
+    whole = limit <= 0 or len(objects) <= limit
+    if whole and order == "given":  # the default: nothing to rank (no reading of the instruction per plan)
+        return list(objects)
     tier = tiers(instruction, objects)
     ranked = sorted(objects, key=tier.__getitem__)
-    if limit <= 0 or len(objects) <= limit:
-        return ranked if order == "relevance" else list(objects)
+    if whole:
+        return ranked
     keep = set(ranked[: max(limit, sum(t == 0 for t in tier.values()))])
     return [o for o in (ranked if order == "relevance" else objects) if o in keep]

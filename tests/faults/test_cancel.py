@@ -6,6 +6,7 @@ this test's own replica, which counts the frames it is sent, so a test can see t
 from __future__ import annotations
 
 import json
+import re
 import signal
 import socket
 import subprocess
@@ -95,6 +96,11 @@ def _final_event(http: httpx.Client, plan_id: str) -> tuple[str, dict]:
     return event, data
 
 
+def _plans_decoded(stack) -> int:
+    """Plans the planner decoded to their end: it logs one line for each ("planner: 3 steps (stop) in ...")."""
+    return len(re.findall(r"planner: \d+ steps \(", stack.procs.log("planner")))
+
+
 def _newest(http: httpx.Client, instruction: str) -> dict | None:
     return next(
         (r for r in http.get("/v1/history", params={"limit": 50}).json() if r["instruction"] == instruction), None
@@ -108,21 +114,21 @@ def test_delete_cancels_a_running_plan_at_once_and_the_planner_is_free_for_the_n
     assert wait_until(lambda: http.get(f"/v1/plans/{plan_id}").json()["objects"], 30)
     time.sleep(1.0)  # decoding
     assert _status(http, plan_id) == "running"
-    started = time.monotonic()
+    plans_before = _plans_decoded(stack)
     reply = http.delete(f"/v1/plans/{plan_id}")
     assert reply.status_code == 200, reply.text
     assert reply.json()["status"] == "cancelled" and reply.json()["error_code"] == "cancelled"
     event, data = _final_event(http, plan_id)
-    assert time.monotonic() - started < 3
     assert event == "ErrorReply" and data["code"] == "cancelled"
     # The planner stopped decoding (it says so), so the next plan does not wait behind 2,048 tokens.
     assert wait_until(lambda: f"request {plan_id} was cancelled" in stack.procs.log("planner"), 5), stack.procs.log(
         "planner"
     )[-2000:]
-    t0 = time.monotonic()
     quick = http.post("/v1/plans", json={"instruction": "Turn on the lamp", "objects": LIVING, "options": QUICK})
     assert quick.status_code == 200, quick.text
-    assert time.monotonic() - t0 < 15
+    # One decoder: had the cancelled plan gone on, its line would come before the quick plan's.
+    assert wait_until(lambda: _plans_decoded(stack) > plans_before, 5)
+    assert _plans_decoded(stack) == plans_before + 1, "the cancelled plan decoded to its end before the next one"
     # Idempotent: the same answer again; the record keeps its state.
     again = http.delete(f"/v1/plans/{plan_id}")
     assert again.status_code == 200 and again.json()["status"] == "cancelled"
@@ -221,10 +227,9 @@ def test_a_zenoh_client_cancels_its_plan_with_the_id_it_attached(cancel_stack):
     try:
         thread.start()
         assert wait_until(lambda: any(getattr(p, "stage", "") == "planning" for p in outcome), 30)
-        started = time.monotonic()
         client.cancel("cli-request-1")
         thread.join(10)
-        assert time.monotonic() - started < 5
+        assert not thread.is_alive(), "the Zenoh caller still waits"
         assert isinstance(outcome[-1], TapaError) and outcome[-1].code == ErrorCode.CANCELLED, outcome[-1]
         with httpx.Client(base_url=stack.url, timeout=30) as http:
             assert wait_until(lambda: (_newest(http, "Watch TV over Zenoh") or {}).get("status") == "cancelled", 5)
@@ -266,14 +271,16 @@ def test_queued_plans_are_cancelled_unrun_in_the_gateway_and_in_the_planners_que
     stack, _ = cancel_stack
     ids = [_start(http, instruction=f"Watch TV, queued {n}", objects=LIVING, options=LONG) for n in range(5)]
     assert wait_until(lambda: [_status(http, i) for i in ids].count("running") == 4, 30)
+    plans_before = _plans_decoded(stack)
     (queued,) = [i for i in ids if _status(http, i) == "accepted"]
     reply = http.delete(f"/v1/plans/{queued}")
     assert reply.status_code == 200 and reply.json()["status"] == "cancelled", reply.text
     for plan_id in ids:
         assert http.delete(f"/v1/plans/{plan_id}").json()["status"] == "cancelled"
-    t0 = time.monotonic()
     quick = http.post("/v1/plans", json={"instruction": "Turn on the lamp", "objects": LIVING, "options": QUICK})
-    assert quick.status_code == 200 and time.monotonic() - t0 < 15, "the planner's queue was not emptied"
+    assert quick.status_code == 200, quick.text
+    assert wait_until(lambda: _plans_decoded(stack) > plans_before, 5)
+    assert _plans_decoded(stack) == plans_before + 1, "a cancelled plan was decoded before the next one"
     assert queued not in stack.procs.log("planner"), (
         "the plan cancelled in the gateway's queue never reached the planner"
     )

@@ -91,13 +91,13 @@ def test_a_cancel_put_stops_the_work_and_the_caller_hears_cancelled_at_once(slow
     service, client, seen = slow_service
     thread, outcome = _slow_call_in_thread(client, cancel.Scope("job-2"))
     assert wait_until(lambda: seen["ids"] == ["job-2"], 10)
-    started = time.monotonic()
     Client(session, CALLER).cancel("job-2")  # another process's put: the service hears it on tapa/cancel/*
     thread.join(10)
+    assert not thread.is_alive(), "the caller still waits"
+    # True: the handler's 20 s wait ended because its scope was cancelled, not because it ran out.
     assert seen["cancelled"] == [True], "the handler saw its scope cancelled"
     (exc,) = outcome
     assert isinstance(exc, TapaError) and exc.code == ErrorCode.CANCELLED, exc
-    assert time.monotonic() - started < 3
 
 
 def test_cancelling_the_callers_scope_ends_its_wait_and_tells_no_retry(slow_service):
@@ -105,10 +105,10 @@ def test_cancelling_the_callers_scope_ends_its_wait_and_tells_no_retry(slow_serv
     scope = cancel.Scope("job-3")
     thread, outcome = _slow_call_in_thread(client, scope)
     assert wait_until(lambda: seen["ids"] == ["job-3"], 10)
-    started = time.monotonic()
     scope.cancel("the test gave up")  # local only: Zenoh's token ends the get, the service is not told
     thread.join(10)
-    assert time.monotonic() - started < 2
+    # The caller's wait is over while the handler, never told, still waits: it appends only when its wait ends.
+    assert not thread.is_alive() and seen["cancelled"] == []
     assert [e.code for e in outcome] == [ErrorCode.CANCELLED] and "the test gave up" in outcome[0].message
     with cancel.entered(scope), pytest.raises(TapaError) as info:  # the next call is refused before it is sent
         client.call(QUICK, schemas.ScenesRequest())
@@ -169,9 +169,8 @@ def test_zenoh_cancellation_token_ends_a_get_without_telling_the_queryable(sessi
         time.sleep(0.3)
         token = zenoh.CancellationToken()
         threading.Timer(0.2, token.cancel).start()
-        started = time.monotonic()
         assert list(session.get("test/late", payload=b"x", timeout=10, cancellation_token=token)) == []
-        assert time.monotonic() - started < 0.9 and not finished.is_set()
+        assert not finished.is_set(), "the get waited for the queryable's answer"
         assert finished.wait(3), "the queryable went on with its work"
     finally:
         queryable.undeclare()

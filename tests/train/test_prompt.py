@@ -10,18 +10,21 @@ from tapa_train import base, tune
 OBJECTS = ["CounterTop", "Mug", "CoffeeMachine", "TVStand"]
 
 
-@pytest.fixture(scope="module")
-def tuned_planner():
+# (the tuner's base model, the planner serving it with the bare prompt a tuned model gets): SmolLM2 as the
+# shipped adapter runs, and Gemma 3 270M, whose tokenizer wants a BOS token first (recipe gemma3-270m).
+BASES = {"smollm2-135m": {}, "gemma3-270m": {"model": "gemma3-270m", "few_shot": 0}}
+
+
+@pytest.fixture(scope="module", params=list(BASES))
+def served(request, tmp_path_factory):
     planner = pytest.importorskip("tapa_planner.planner", reason="the planner service is not installed")
     config = pytest.importorskip("tapa_planner.config")
-    tuned = planner.Planner(config.PlannerConfig())
-    yield tuned
-    tuned.llm.close()
-
-
-@pytest.fixture(scope="module")
-def tokenizer():
-    return base.load_tokenizer(tune.TuneConfig().base)
+    overrides = BASES[request.param]
+    if overrides:
+        overrides = {**overrides, "model_dir": str(tmp_path_factory.mktemp("models"))}
+    serving = planner.Planner(config.PlannerConfig(**overrides))
+    yield base.load_tokenizer(request.param), serving
+    serving.llm.close()
 
 
 @pytest.mark.parametrize(
@@ -32,10 +35,11 @@ def tokenizer():
         ("Put the  glass on the étagère 🍷.", ["Tassé", "🍷 Glass", 'Mug "A"', "Shelf"]),
     ],
 )
-def test_the_planner_sends_the_tokens_the_tuner_trains_on(tuned_planner, tokenizer, instruction, objects):
+def test_the_planner_sends_the_tokens_the_tuner_trains_on(served, instruction, objects):
+    tokenizer, planner = served
     request = PlanRequest(instruction=instruction, objects=objects, options=PlanOptions(max_tokens=16))
-    reply = tuned_planner.plan(request)
-    sent = tuned_planner.llm.input_ids[: reply.prompt_tokens].tolist()  # what llama.cpp evaluated
+    reply = planner.plan(request)
+    sent = planner.llm.input_ids[: reply.prompt_tokens].tolist()  # what llama.cpp evaluated
     ids, labels = tune.encode(tokenizer, instruction, objects, reply.raw)
     assert sent == [token for token, label in zip(ids, labels, strict=True) if label == -100]
 

@@ -119,8 +119,11 @@ def is_validation(key: str, fraction: float) -> bool:
 def encode(tokenizer, instruction: str, objects: list[str], output: str) -> tuple[list[int], list[int]]:
     """Token ids of prompt + response + EOS, and labels that mask the prompt (-100).
 
-    The prompt's two segments are tokenized apart, exactly as the planner tokenizes them."""
-    prompt = [
+    The prompt's two segments are tokenized apart, exactly as the planner tokenizes them, after a
+    BOS token where the model wants one (Gemma does; SmolLM2 does not), as llama.cpp adds it."""
+    wants_bos = getattr(tokenizer, "add_bos_token", False) and tokenizer.bos_token_id is not None
+    prompt = [tokenizer.bos_token_id] if wants_bos else []
+    prompt += [
         t
         for seg in prompt_segments(instruction, objects)
         for t in tokenizer(seg, add_special_tokens=False)["input_ids"]

@@ -23,16 +23,14 @@ from pathlib import Path
 
 from tapa_shared.prompts import PROMPT_VERSION
 
+from .base import cache_dir
+
 CONVERTER_OUTTYPES = ("f32", "f16", "bf16", "q8_0")
 QUANTIZED = {"q4_0": 2, "q4_1": 3, "q5_0": 8, "q5_1": 9, "q4_k_m": 15, "q5_k_m": 17, "q6_k": 18}  # llama_ftype
 
 
 class ExportError(RuntimeError):
     pass
-
-
-def cache_dir() -> Path:
-    return Path(os.environ.get("TAPA_TRAIN_CACHE", Path.home() / ".cache" / "tapa-train"))
 
 
 def llama_cpp_tools(cache: Path | None = None) -> Path:

@@ -13,7 +13,7 @@ PARTS := shared services/sim services/detector services/explorer services/planne
 PYPROJECTS := $(wildcard $(addsuffix /pyproject.toml,$(PARTS)))
 EDITABLE := $(foreach p,$(dir $(PYPROJECTS)),-e $(p))
 
-.PHONY: install demo test lint format bench fuzz compose-check browser clean podman images test-images compose-demo compose-secrets
+.PHONY: install demo test test-stress lint format bench fuzz compose-check browser clean podman images test-images compose-demo compose-secrets
 
 install: $(STAMP)
 
@@ -93,6 +93,12 @@ browser:
 
 test: $(STAMP) .venv-compose/.installed browser lint test-images
 	$(BIN)/python -m pytest -q -n 2 --dist loadfile
+
+# The suite on a busy machine (tests/stress.py): a burner process per core and twice the xdist workers;
+# RUNS=3 runs it three times in a row. Wall times in artifacts/test_stress.json.
+RUNS ?= 1
+test-stress: $(STAMP) .venv-compose/.installed browser lint test-images
+	$(BIN)/python tests/stress.py --runs $(RUNS)
 
 bench: $(STAMP)
 	$(BIN)/python benchmarks/sim_bench.py

@@ -78,6 +78,42 @@ def wait_alive(session, service: str, count: int = 1, timeout: float = 60.0) -> 
         live.close()
 
 
+def wait_tokens(session, tokens: set[str] | list[str], timeout: float = 30.0) -> None:
+    """Block until every liveliness key in ``tokens`` is seen through ``session``'s router.
+
+    A process declares its queryables and subscribers before its token (``bus.Service.announce``), over
+    one link, so once the token has reached the router those declarations are in effect there too.
+    """
+    wanted = set(tokens)
+    live = bus.LiveSet(session)
+    try:
+        if not live.wait_for(lambda alive: wanted <= alive, timeout):
+            raise TimeoutError(f"liveliness tokens not seen after {timeout} s: {sorted(wanted - live.keys())}")
+    finally:
+        live.close()
+
+
+def router_has_caught_up(session, timeout: float = 10.0) -> None:
+    """Return once the router has handled everything ``session`` sent before this call.
+
+    A round trip to the router (a liveliness query, which the router answers from its own table)
+    travels the same link after the session's earlier declarations and puts, so they reach the
+    router first. Use it before asserting that something was *refused* there: without it a denied
+    declaration and a declaration still on its way look the same.
+    """
+    list(session.liveliness().get("tapa/alive/**", timeout=timeout))
+
+
+def wait_answered(session, key: str, payload: bytes, timeout: float = 30.0) -> None:
+    """Block until a query on ``key`` through the router gets an OK reply (the queryable is in effect)."""
+
+    def answered() -> bool:
+        return any(r.ok is not None for r in session.get(key, payload=payload, timeout=2))
+
+    if not wait_until(answered, timeout):
+        raise TimeoutError(f"nobody answered {key} within {timeout} s")
+
+
 def wait_until(predicate, timeout: float = 10.0, step: float = 0.05) -> bool:
     deadline = time.monotonic() + timeout
     while time.monotonic() < deadline:

@@ -18,7 +18,7 @@ import yaml
 from tapa_gateway.config import GatewayConfig
 from tapa_shared import acl, keys
 from tapa_shared.config import RouterConfig
-from tapatest import ROOT, bus_env
+from tapatest import ROOT, bus_env, router_has_caught_up
 
 MANIFESTS = ROOT / "deploy" / "kubernetes"
 # The oldest Kubernetes still supported upstream and the newest the validator knows: both must accept them.
@@ -135,18 +135,19 @@ def test_probes_replicas_and_the_gateways_volume():
     assert db.startswith(_container("gateway")["volumeMounts"][0]["mountPath"] + "/")
 
 
-def _probe(endpoint: str, service: str, instance: str) -> subprocess.CompletedProcess:
-    command = [sys.executable, "-m", "tapa_shared.probe", service, instance, "--timeout", "2"]
+def _probe(endpoint: str, service: str, instance: str, timeout: float = 2) -> subprocess.CompletedProcess:
+    command = [sys.executable, "-m", "tapa_shared.probe", service, instance, "--timeout", str(timeout)]
     return subprocess.run(command, env=bus_env(endpoint), capture_output=True, text=True, timeout=60)
 
 
 def test_the_probe_passes_only_while_the_token_is_up(session, router_endpoint):
     token = session.liveliness().declare_token(keys.alive("probed", "pod-1"))
     try:
-        assert _probe(router_endpoint, "probed", "pod-1").returncode == 0
+        assert _probe(router_endpoint, "probed", "pod-1", timeout=30).returncode == 0
         missing = _probe(router_endpoint, "probed", "pod-2")
         assert missing.returncode == 1 and "tapa/alive/probed/pod-2" in missing.stderr
     finally:
         token.undeclare()
+    router_has_caught_up(session)  # the token is gone at the router before the next probe asks
     assert _probe(router_endpoint, "probed", "pod-1").returncode == 1
     assert _probe(router_endpoint, "probed", "bad~id").returncode == 2

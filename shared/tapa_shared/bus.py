@@ -301,13 +301,15 @@ class Service:
             raise ValueError(f"{endpoint.name} belongs to {endpoint.owner}; {self.name} cannot serve it")
         route = _Route(endpoint, handler, queue.Queue(maxsize=queue_size))
         self._routes.append(route)
+        # A caller may call its request off, even one still queued here. Subscribed before the queryable is
+        # declared (declarations reach the router in order), so a caller answered once is also heard.
+        if self._cancel_sub is None:
+            self._cancel_sub = self.session.declare_subscriber(keys.CANCEL_ANY, self._on_cancel)
         # Complete: a query (Zenoh's default target, best matching) then goes to one instance only,
         # so two explorers or two gateways never both run the same request.
         self._queryables.append(
             self.session.declare_queryable(self.expr(endpoint), lambda q, r=route: self._accept(r, q), complete=True)
         )
-        if self._cancel_sub is None:  # a caller may call its request off, even one still queued here
-            self._cancel_sub = self.session.declare_subscriber(keys.CANCEL_ANY, self._on_cancel)
         for n in range(workers):
             t = threading.Thread(target=self._work, args=(route,), name=f"{self.name}:{endpoint.name}:{n}", daemon=True)
             t.start()

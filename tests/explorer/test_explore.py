@@ -119,7 +119,7 @@ def test_a_replica_killed_mid_frame_costs_a_retry_and_the_view_records_it(stack,
     message = ExploreRequest(scene="FloorPlan21", strategy="centre", params=ExploreParams(rotation=120))
     live = LiveSet(stack, keys.alive_prefix("detector"))
     try:
-        assert wait_until(lambda: "xa" in explorer.client.instances("detector"), 10)
+        assert wait_until(lambda: "xa" in explorer.client.instances("detector"), 30)
         with ThreadPoolExecutor(max_workers=1) as caller:
             exploring = caller.submit(explorer.explore, message)
             assert wait_until(lambda: explorer.client.in_flight["detector", "xa"] > 0, 30)
@@ -129,7 +129,7 @@ def test_a_replica_killed_mid_frame_costs_a_retry_and_the_view_records_it(stack,
     finally:
         explorer.close()
         processes.stop("xa", signal.SIGKILL)
-        assert wait_until(lambda: "xa" not in live.instances("detector"), 10)  # gone for the next tests
+        assert wait_until(lambda: "xa" not in live.instances("detector"), 30)  # gone for the next tests
         live.close()
     assert reply.n_images == 3 and {v.replica for v in reply.views} <= {"xd1", "xd2"}
     assert set(failures) == {("detector", "xa")}

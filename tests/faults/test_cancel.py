@@ -121,13 +121,13 @@ def test_delete_cancels_a_running_plan_at_once_and_the_planner_is_free_for_the_n
     event, data = _final_event(http, plan_id)
     assert event == "ErrorReply" and data["code"] == "cancelled"
     # The planner stopped decoding (it says so), so the next plan does not wait behind 2,048 tokens.
-    assert wait_until(lambda: f"request {plan_id} was cancelled" in stack.procs.log("planner"), 5), stack.procs.log(
+    assert wait_until(lambda: f"request {plan_id} was cancelled" in stack.procs.log("planner"), 30), stack.procs.log(
         "planner"
     )[-2000:]
     quick = http.post("/v1/plans", json={"instruction": "Turn on the lamp", "objects": LIVING, "options": QUICK})
     assert quick.status_code == 200, quick.text
     # One decoder: had the cancelled plan gone on, its line would come before the quick plan's.
-    assert wait_until(lambda: _plans_decoded(stack) > plans_before, 5)
+    assert wait_until(lambda: _plans_decoded(stack) > plans_before, 30)
     assert _plans_decoded(stack) == plans_before + 1, "the cancelled plan decoded to its end before the next one"
     # Idempotent: the same answer again; the record keeps its state.
     again = http.delete(f"/v1/plans/{plan_id}")
@@ -159,7 +159,7 @@ def test_cancelling_an_exploration_stops_the_detector_frames(cancel_stack, http)
     assert reply.status_code == 200 and reply.json()["status"] == "cancelled", reply.text
     stopped = counter.settled()
     assert plan_id in counter.ids, "the job's id travelled gateway -> explorer -> detector"
-    assert wait_until(lambda: f"request {plan_id} was cancelled" in stack.procs.log("explorer"), 5)
+    assert wait_until(lambda: f"request {plan_id} was cancelled" in stack.procs.log("explorer"), 30)
     time.sleep(1.0)
     assert counter.frames == stopped, "no frame after the exploration was cancelled"
     assert stopped < 60, f"{stopped} frames: the exploration ran on"
@@ -181,7 +181,7 @@ def test_a_waiting_http_client_that_disconnects_cancels_its_exploration(cancel_s
     body = {"params": {"grid": 0.5, "rotation": 30}}
     _post_then_leave(stack, "/v1/scenes/FloorPlan2/explore", body, lambda: counter.frames >= before + 4)
     stopped = counter.settled()
-    assert wait_until(lambda: stack.procs.log("explorer").count("was cancelled") >= 1, 5)
+    assert wait_until(lambda: stack.procs.log("explorer").count("was cancelled") >= 1, 30)
     time.sleep(1.0)
     assert counter.frames == stopped and stopped - before < 60
     assert "Traceback" not in stack.procs.log("gateway"), stack.procs.log("gateway")[-3000:]
@@ -194,7 +194,7 @@ def test_a_waiting_or_streaming_creator_that_disconnects_cancels_its_plan(cancel
     body = {"instruction": instruction, "objects": LIVING, "options": LONG}
     path = "/v1/plans" if how == "wait" else "/v1/plans?stream=true"
     _post_then_leave(stack, path, body, lambda: bool((_newest(http, instruction) or {}).get("objects")))
-    assert wait_until(lambda: (_newest(http, instruction) or {}).get("status") == "cancelled", 10), _newest(
+    assert wait_until(lambda: (_newest(http, instruction) or {}).get("status") == "cancelled", 30), _newest(
         http, instruction
     )
     row = _newest(http, instruction)
@@ -228,11 +228,11 @@ def test_a_zenoh_client_cancels_its_plan_with_the_id_it_attached(cancel_stack):
         thread.start()
         assert wait_until(lambda: any(getattr(p, "stage", "") == "planning" for p in outcome), 30)
         client.cancel("cli-request-1")
-        thread.join(10)
+        thread.join(30)
         assert not thread.is_alive(), "the Zenoh caller still waits"
         assert isinstance(outcome[-1], TapaError) and outcome[-1].code == ErrorCode.CANCELLED, outcome[-1]
         with httpx.Client(base_url=stack.url, timeout=30) as http:
-            assert wait_until(lambda: (_newest(http, "Watch TV over Zenoh") or {}).get("status") == "cancelled", 5)
+            assert wait_until(lambda: (_newest(http, "Watch TV over Zenoh") or {}).get("status") == "cancelled", 30)
     finally:
         client.close()
         session.close()
@@ -262,7 +262,7 @@ def test_the_tapa_cli_interrupted_cancels_its_exploration(cancel_stack):
     assert proc.returncode == 130 and b"cancelled" in err, err
     stopped = counter.settled()
     with httpx.Client(base_url=stack.url, timeout=30) as http:
-        assert wait_until(lambda: (_newest(http, "Make tea") or {}).get("status") == "cancelled", 5)
+        assert wait_until(lambda: (_newest(http, "Make tea") or {}).get("status") == "cancelled", 30)
     assert counter.frames == stopped and stopped - before < 60
 
 
@@ -279,7 +279,7 @@ def test_queued_plans_are_cancelled_unrun_in_the_gateway_and_in_the_planners_que
         assert http.delete(f"/v1/plans/{plan_id}").json()["status"] == "cancelled"
     quick = http.post("/v1/plans", json={"instruction": "Turn on the lamp", "objects": LIVING, "options": QUICK})
     assert quick.status_code == 200, quick.text
-    assert wait_until(lambda: _plans_decoded(stack) > plans_before, 5)
+    assert wait_until(lambda: _plans_decoded(stack) > plans_before, 30)
     assert _plans_decoded(stack) == plans_before + 1, "a cancelled plan was decoded before the next one"
     assert queued not in stack.procs.log("planner"), (
         "the plan cancelled in the gateway's queue never reached the planner"

@@ -35,7 +35,7 @@ def test_rogue_and_ghost_tokens_do_not_stop_the_calls(processes, router_endpoint
     ghost = session.liveliness().declare_token(keys.alive("echo", "aaa-ghost"))
     client = Client(session, TESTER)
     try:
-        assert wait_until(lambda: "aaa-ghost" in client.instances("echo"), 10)
+        assert wait_until(lambda: "aaa-ghost" in client.instances("echo"), 30)
         assert "rogue~1" not in client.instances("echo")
         assert [ask(client).model for _ in range(3)] == ["r1"] * 3
         assert client.failures["echo", "aaa-ghost"] >= 1
@@ -51,7 +51,7 @@ def test_rogue_and_ghost_detector_tokens_do_not_stop_an_exploration(fault_stack,
     rogue = fault_client.liveliness().declare_token("tapa/alive/detector/rogue~1")
     ghost = fault_client.liveliness().declare_token(keys.alive("detector", "aaa-ghost"))
     try:
-        assert wait_alive(fault_client, "detector", 2, timeout=10)[0] == "aaa-ghost"
+        assert wait_alive(fault_client, "detector", 2, timeout=30)[0] == "aaa-ghost"
         reply = _explore(fault_client, "FloorPlan21", "centre", rotation=120)
         health = httpx.get(f"{fault_stack.url}/healthz", timeout=10).json()
     finally:

@@ -27,12 +27,12 @@ def test_a_replica_killed_mid_request_is_answered_by_another_once(processes, rou
     wait_alive(session, "echo", 2, timeout=30)
     client = Client(session, TESTER)
     # Both tokens heard by this Client too, so that "doomed" is surely its first choice.
-    assert wait_until(lambda: client.instances("echo") == ["doomed", "r2"], 10)
+    assert wait_until(lambda: client.instances("echo") == ["doomed", "r2"], 30)
     events: list[Progress] = []
     result: list = []
     thread = threading.Thread(target=lambda: result.append(ask(client, "hang", on_progress=events.append)))
     thread.start()
-    assert wait_until(lambda: any(e.message == "doomed" for e in events), 20)
+    assert wait_until(lambda: any(e.message == "doomed" for e in events), 60)
     processes.stop("doomed", signal.SIGKILL)
     thread.join(30)
     client.close()
@@ -48,7 +48,7 @@ def test_a_hung_replica_times_out_and_the_request_moves_on(processes, router_end
     wait_alive(session, "echo", 2, timeout=30)
     client = Client(session, TESTER)
     # Both tokens heard by this Client too, so that "doomed" is surely its first choice.
-    assert wait_until(lambda: client.instances("echo") == ["doomed", "r2"], 10)
+    assert wait_until(lambda: client.instances("echo") == ["doomed", "r2"], 30)
     events: list[Progress] = []
     reply = ask(client, "hang", timeout=2.0, on_progress=events.append)
     client.close()
@@ -65,7 +65,7 @@ def test_replicas_share_frames_and_none_is_lost_when_one_is_killed(processes, se
     wait_alive(session, "detector", count=3, timeout=60)
     # The explorer's Client: the one replica policy (least loaded, another one when a replica fails).
     client = Client(session, "explorer", wait_s=10.0)
-    assert wait_until(lambda: set(names) <= set(client.instances("detector")), 10)
+    assert wait_until(lambda: set(names) <= set(client.instances("detector")), 30)
 
     # The error model draws per frame from seed + frame id: every replica gives the same answer.
     frame = detect_request("same", seed=3)
@@ -91,12 +91,14 @@ def test_replicas_share_frames_and_none_is_lost_when_one_is_killed(processes, se
             attempts[done.frame_id] = 1 + sum(p.stage == "retry" for p in retries)
             if len(replies) == frames // 3 and not killed.is_set():
                 killed.set()
+                # Frozen here, before another frame is sent, so that the kill surely finds frames on it (a 10 ms
+                # frame is rarely in flight); frozen on a thread of its own, the other workers could send the
+                # last frames first on a busy machine.
+                os.killpg(processes.procs["det-b"].pid, signal.SIGSTOP)
                 threading.Thread(target=kill_with_work_in_flight).start()
 
     def kill_with_work_in_flight() -> None:
-        # Frozen first, so that the kill surely finds frames on it (a 10 ms frame is rarely in flight).
-        os.killpg(processes.procs["det-b"].pid, signal.SIGSTOP)
-        wait_until(lambda: client.in_flight["detector", "det-b"] > 0, 10)
+        assert wait_until(lambda: client.in_flight["detector", "det-b"] > 0, 60), "no frame went to det-b"
         processes.stop("det-b", signal.SIGKILL)
 
     try:
@@ -127,6 +129,7 @@ def test_a_replica_killed_mid_plan_is_replaced_and_the_plan_answered_once(proces
         processes.start(name, ["tapa-planner", "serve", "--id", name], bus_env(router_endpoint))
     wait_alive(session, "planner", count=2, timeout=180)
     client = Client(session, "gateway")
+    assert wait_until(lambda: sorted(client.instances("planner")) == sorted(NAMES), 30), "the Client must know both"
     # One quick plan on each replica first: both answer on their own keys, least loaded first.
     warm = [client.call(keys.PLANNER_PLAN, plan_request("Turn on the TV.", max_tokens=24)).replica for _ in NAMES]
     assert sorted(warm) == sorted(NAMES)

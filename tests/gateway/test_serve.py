@@ -10,7 +10,7 @@ import httpx
 import zenoh
 
 from tapa_shared import keys
-from tapatest import VENV_BIN, bus_env, free_port
+from tapatest import VENV_BIN, bus_env, free_port, router_has_caught_up
 
 GATEWAY = str(VENV_BIN / "tapa-gateway")
 
@@ -36,6 +36,7 @@ def test_the_liveliness_token_appears_only_once_http_answers(session, router_end
         seen.set()
 
     tokens = session.liveliness().declare_subscriber(keys.alive_prefix("gateway"), on_token)
+    router_has_caught_up(session)  # the subscriber is in effect before the gateway can declare its token
     try:
         gateway = processes.start("gateway", [GATEWAY, "serve", "--port", str(port)], _env(router_endpoint, tmp_path))
         assert seen.wait(60), processes.log("gateway")
@@ -43,7 +44,7 @@ def test_the_liveliness_token_appears_only_once_http_answers(session, router_end
         tokens.undeclare()
     assert answers == [200], processes.log("gateway")
     # SIGTERM stops uvicorn with the rest: the process ends and the port is free again.
-    assert processes.stop("gateway", signal.SIGTERM, timeout=5) == 0
+    assert processes.stop("gateway", signal.SIGTERM, timeout=60) == 0
     assert gateway.returncode == 0
     with socket.socket() as again:
         again.bind(("127.0.0.1", port))
@@ -54,6 +55,7 @@ def test_a_port_in_use_is_a_clear_error_exit_and_no_token(session, router_endpoi
     watch = session.liveliness().declare_subscriber(
         keys.alive("gateway", "second"), lambda sample: tokens.append(str(sample.kind))
     )
+    router_has_caught_up(session)  # a token declared by the gateway would reach the subscriber
     try:
         with socket.socket() as taken:
             taken.bind(("127.0.0.1", 0))

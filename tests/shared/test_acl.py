@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import stat
-import time
 
 import pytest
 
@@ -12,7 +11,7 @@ from tapa_shared.acl import Credentials
 from tapa_shared.client import Client
 from tapa_shared.config import BusConfig, RouterConfig
 from tapa_shared.errors import ErrorCode, TapaError
-from tapatest import free_port, wait_until
+from tapatest import free_port, router_has_caught_up, wait_tokens, wait_until
 
 
 @pytest.fixture
@@ -38,9 +37,12 @@ def _answer(session, key: str, name: str):
     return session.declare_queryable(key, lambda query: query.reply(str(query.key_expr), reply))
 
 
-def _answers(session, key: str) -> list[str]:
+def _answers(session, key: str, timeout: float = 3) -> list[str]:
+    """Who answers ``key``; a refused query is only known so once ``timeout`` has passed."""
     try:
-        return [r.message for r in bus.request_stream(session, key, schemas.ScenesRequest(), schemas.ErrorReply, 3)]
+        return [
+            r.message for r in bus.request_stream(session, key, schemas.ScenesRequest(), schemas.ErrorReply, timeout)
+        ]
     except TapaError as exc:
         assert exc.code in (ErrorCode.UNAVAILABLE, ErrorCode.TIMEOUT)
         return []
@@ -66,14 +68,16 @@ def test_only_the_owner_answers_its_keys_and_holds_its_token(secured):
     impostor.announce()
     fake = impostor.session.liveliness().declare_token(keys.alive("gateway", "fake"))
     try:
-        assert _answers(client, keys.GATEWAY_PLAN.key()) == ["gateway"]
-        live = bus.LiveSet(client)
-        assert live.wait_for(lambda k: {keys.alive("gateway", "g1"), keys.alive("planner", "p1")} <= k, 5)
-        assert keys.alive("gateway", "fake") not in live.keys(), "a planner must not pose as the gateway"
-        live.close()
+        # Each token follows its session's queryables: once both are seen, every declaration is at the router.
+        wait_tokens(client, {keys.alive("gateway", "g1"), keys.alive("planner", "p1")})
+        router_has_caught_up(impostor.session)  # the fake token too has reached the router (and was refused)
+        assert _answers(client, keys.GATEWAY_PLAN.key(), 30) == ["gateway"]
+        tokens = {str(reply.ok.key_expr) for reply in client.liveliness().get("tapa/alive/**", timeout=10)}
+        assert keys.alive("gateway", "g1") in tokens
+        assert keys.alive("gateway", "fake") not in tokens, "a planner must not pose as the gateway"
         # The CLI calls the gateway, never the planner itself; the gateway may call the planner.
         assert _answers(client, keys.PLANNER_PLAN.key(replica="p1")) == []
-        assert _answers(gateway.session, keys.PLANNER_PLAN.key(replica="p1")) == ["planner"]
+        assert _answers(gateway.session, keys.PLANNER_PLAN.key(replica="p1"), 30) == ["planner"]
     finally:
         fake.undeclare()
         for q in queryables:
@@ -86,10 +90,13 @@ def test_only_the_owner_answers_its_keys_and_holds_its_token(secured):
 def test_a_client_may_not_serve_and_calls_only_what_it_declares(secured):
     sim = bus.Service("sim", _as("sim", secured), "s1")
     sim.serve(keys.SIM_SCENES, lambda request: schemas.ScenesReply(scenes=[]))
+    sim.announce()
     rogue = bus.open_session(_as("tapa", secured), "rogue")
     queryable = _answer(rogue, keys.SIM_TRUTH.key(scene="FloorPlan1"), "rogue")
     evaluator = bus.open_session(_as("eval", secured), "eval")
     try:
+        wait_tokens(evaluator, {keys.alive("sim", "s1")})
+        router_has_caught_up(rogue)  # its queryable's declaration has reached the router (and was refused)
         assert Client(evaluator, "eval").call(keys.SIM_SCENES, schemas.ScenesRequest()).scenes == []
         assert _answers(evaluator, keys.SIM_TRUTH.key(scene="FloorPlan1")) == [], "the CLI's user cannot serve"
         cli = bus.open_session(_as("tapa", secured), "cli")
@@ -133,10 +140,12 @@ def test_a_caller_of_long_work_may_cancel_it_and_nobody_else_may(secured):
         return wait_until(lambda: planner.cancels.was_cancelled(request_id), 0.5)
 
     try:
-        assert wait_until(lambda: heard(gateway, "first"), 10), "the gateway's cancel never reached the planner"
+        assert wait_until(lambda: heard(gateway, "first"), 30), "the gateway's cancel never reached the planner"
         detector.put(keys.cancel("rogue"), b"")
-        assert heard(gateway, "second")
-        time.sleep(0.3)
+        # The rogue put has reached the router before the second one is sent; had the router let it through,
+        # it would reach the planner first, on the same link.
+        router_has_caught_up(detector)
+        assert wait_until(lambda: heard(gateway, "second"), 30)
         assert not planner.cancels.was_cancelled("rogue"), "a detector must not cancel other components' work"
     finally:
         detector.close()

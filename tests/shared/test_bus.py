@@ -14,7 +14,7 @@ from tapa_shared import bus, codec, keys, schemas
 from tapa_shared.config import BusConfig, RouterConfig
 from tapa_shared.endpoint import Endpoint
 from tapa_shared.errors import ErrorCode, TapaError
-from tapatest import VENV_BIN, free_port, wait_until
+from tapatest import VENV_BIN, free_port, wait_tokens, wait_until
 
 ECHO = Endpoint("echo.plan", "test/echo", schemas.PlanRequest, schemas.PlanReply, "echo", "echoes", streaming=True)
 
@@ -39,12 +39,14 @@ def echo_service(bus_config, session):
     has the queryable's declaration gets no reply at all (a flake seen in CI).
     """
     release = threading.Event()
+    blocking = threading.Event()
 
     def handler(req: schemas.PlanRequest, emit):
         if req.instruction == "crash":
             raise RuntimeError("handler bug")
         if req.instruction == "block":
-            release.wait(10)
+            blocking.set()
+            release.wait(30)
         for i in range(3):
             emit(schemas.Progress(stage="step", done=i + 1, total=3))
         return _plan_reply(req)
@@ -53,8 +55,9 @@ def echo_service(bus_config, session):
     service.serve(ECHO, handler, workers=1, queue_size=1)
     service.announce()
     service.release = release
+    service.blocking = blocking
     probe = codec.encode(schemas.PlanRequest(instruction="ready?", objects=[]))
-    assert wait_until(lambda: any(r.ok for r in session.get("test/echo", payload=probe, timeout=2)), 10)
+    assert wait_until(lambda: any(r.ok for r in session.get("test/echo", payload=probe, timeout=2)), 30)
     yield service
     release.set()
     service.close()
@@ -135,7 +138,7 @@ def test_full_queue_answers_busy(session, echo_service):
                     "test/echo",
                     schemas.PlanRequest(instruction=text, objects=[]),
                     schemas.PlanReply,
-                    timeout=15,
+                    timeout=60,
                 )
             )
         except TapaError as exc:
@@ -143,14 +146,15 @@ def test_full_queue_answers_busy(session, echo_service):
 
     threads = [threading.Thread(target=call, args=("block",))]
     threads[0].start()
-    time.sleep(0.5)  # one request running, the queue (size 1) empty
+    assert echo_service.blocking.wait(30), "the blocking request never reached the handler"
+    # One request running, the queue (size 1) empty: of the next three, one waits and two are refused.
     threads += [threading.Thread(target=call, args=(f"q{i}",)) for i in range(3)]
     for t in threads[1:]:
         t.start()
-    assert wait_until(lambda: any(isinstance(r, TapaError) for r in results), 5)
+    assert wait_until(lambda: any(isinstance(r, TapaError) for r in results), 30)
     echo_service.release.set()
     for t in threads:
-        t.join(20)
+        t.join(60)
     busy = [r for r in results if isinstance(r, TapaError)]
     assert busy and all(r.code == ErrorCode.BUSY for r in busy)
     assert any(isinstance(r, schemas.PlanReply) and r.instruction == "block" for r in results)
@@ -175,7 +179,9 @@ def test_a_key_expression_query_is_invalid_not_a_crash(bus_config, session):
     scenes = []
     service = bus.Service("sim", bus_config, "s1")
     service.serve(keys.SIM_REACHABLE, lambda req, scene: scenes.append(scene) or req)
+    service.announce()
     try:
+        wait_tokens(session, {keys.alive("sim", "s1")})
         for key in ("tapa/sim/*/reachable", "tapa/**"):
             replies = list(session.get(key, payload=codec.encode(schemas.ReachableRequest()), timeout=5))
             assert len(replies) == 1 and replies[0].err is not None, key
@@ -189,9 +195,9 @@ def test_liveliness_token_follows_the_service(session, bus_config):
     live = bus.LiveSet(session, "tapa/alive/probe/*")
     service = bus.Service("probe", bus_config, "p1")
     service.announce()
-    assert live.wait_for(lambda k: keys.alive("probe", "p1") in k, 5)
+    assert live.wait_for(lambda k: keys.alive("probe", "p1") in k, 30)
     service.close()
-    assert live.wait_for(lambda k: not k, 5)
+    assert live.wait_for(lambda k: not k, 30)
     live.close()
 
 
@@ -202,7 +208,7 @@ def test_client_started_before_router_waits_for_it():
         target=lambda: opened.append(bus.open_session(BusConfig(connect=[endpoint], connect_timeout_s=20), "early"))
     )
     thread.start()
-    time.sleep(1.5)
+    time.sleep(1.5)  # not a wait for a declaration: the client must be trying before the router exists
     router = bus.open_router(RouterConfig(listen=[endpoint]))
     thread.join(25)
     assert opened, "client did not connect once the router came up"
@@ -223,7 +229,7 @@ def test_router_process_stops_promptly_on_sigterm():
     try:
         session = bus.open_session(BusConfig(connect=[endpoint], connect_timeout_s=10), "probe")
         live = bus.LiveSet(session, "tapa/alive/router/*")
-        assert live.wait_for(bool, 10)
+        assert live.wait_for(bool, 30)
         live.close()
         session.close()
         proc.send_signal(signal.SIGTERM)
@@ -239,11 +245,13 @@ def test_two_instances_of_a_service_answer_a_query_once(bus_config, session):
     for name in ("s1", "s2"):
         service = bus.Service("sim", bus_config, name)
         service.serve(keys.SIM_SCENES, lambda req, n=name: asked.append(n) or schemas.ScenesReply(scenes=[]))
+        service.announce()
         services.append(service)
     try:
+        wait_tokens(session, {keys.alive("sim", "s1"), keys.alive("sim", "s2")})
         for _ in range(5):
             replies = list(bus.request_stream(session, keys.SIM_SCENES.key(), schemas.ScenesRequest(),
-                                              schemas.ScenesReply, timeout=5))  # fmt: skip
+                                              schemas.ScenesReply, timeout=30))  # fmt: skip
             assert len(replies) == 1
         assert len(asked) == 5
     finally:

@@ -5,7 +5,6 @@ at once, and a bad id is refused."""
 from __future__ import annotations
 
 import threading
-import time
 
 import pytest
 import zenoh
@@ -14,7 +13,7 @@ from tapa_shared import bus, cancel, codec, schemas
 from tapa_shared.client import Client
 from tapa_shared.endpoint import Component, Endpoint
 from tapa_shared.errors import ErrorCode, TapaError
-from tapatest import wait_until
+from tapatest import wait_answered, wait_until
 
 SLOW = Endpoint("echo.slow", "test/slow", schemas.PlanRequest, schemas.PlanReply, "echo", "waits", streaming=True)
 QUICK = Endpoint("echo.quick", "test/quick", schemas.ScenesRequest, schemas.ScenesReply, "echo", "answers at once")
@@ -33,6 +32,8 @@ def slow_service(bus_config, session):
     service = bus.Service("echo", bus_config, "e1")
 
     def slow(request: schemas.PlanRequest, emit) -> schemas.PlanReply:
+        if request.instruction == "probe":  # readiness probes, never recorded: one timed out may still come
+            return _reply(request)
         scope = cancel.current()
         seen["ids"].append(scope.request_id)
         emit(schemas.Progress(stage="working"))
@@ -48,8 +49,7 @@ def slow_service(bus_config, session):
     service.serve(SLOW, slow, workers=2)
     service.serve(QUICK, quick)
     client = Client(session, CALLER)
-    assert wait_until(lambda: _answers(client), 10), "the service never became reachable"
-    seen["ids"].clear()
+    assert wait_until(lambda: _answers(client), 30), "the service never became reachable"
     yield service, client, seen
     client.close()
     service.close()
@@ -57,7 +57,7 @@ def slow_service(bus_config, session):
 
 def _answers(client: Client) -> bool:
     try:
-        return client.call(SLOW, schemas.PlanRequest(instruction="hi", objects=[]), timeout=2).model == "echo"
+        return client.call(SLOW, schemas.PlanRequest(instruction="probe", objects=[]), timeout=2).model == "echo"
     except TapaError:
         return False
 
@@ -90,9 +90,9 @@ def test_the_request_id_travels_with_every_call_made_for_the_request(slow_servic
 def test_a_cancel_put_stops_the_work_and_the_caller_hears_cancelled_at_once(slow_service, session):
     service, client, seen = slow_service
     thread, outcome = _slow_call_in_thread(client, cancel.Scope("job-2"))
-    assert wait_until(lambda: seen["ids"] == ["job-2"], 10)
+    assert wait_until(lambda: seen["ids"] == ["job-2"], 30)
     Client(session, CALLER).cancel("job-2")  # another process's put: the service hears it on tapa/cancel/*
-    thread.join(10)
+    thread.join(30)
     assert not thread.is_alive(), "the caller still waits"
     # True: the handler's 20 s wait ended because its scope was cancelled, not because it ran out.
     assert seen["cancelled"] == [True], "the handler saw its scope cancelled"
@@ -104,9 +104,9 @@ def test_cancelling_the_callers_scope_ends_its_wait_and_tells_no_retry(slow_serv
     _, client, seen = slow_service
     scope = cancel.Scope("job-3")
     thread, outcome = _slow_call_in_thread(client, scope)
-    assert wait_until(lambda: seen["ids"] == ["job-3"], 10)
+    assert wait_until(lambda: seen["ids"] == ["job-3"], 30)
     scope.cancel("the test gave up")  # local only: Zenoh's token ends the get, the service is not told
-    thread.join(10)
+    thread.join(30)
     # The caller's wait is over while the handler, never told, still waits: it appends only when its wait ends.
     assert not thread.is_alive() and seen["cancelled"] == []
     assert [e.code for e in outcome] == [ErrorCode.CANCELLED] and "the test gave up" in outcome[0].message
@@ -119,7 +119,7 @@ def test_cancelling_the_callers_scope_ends_its_wait_and_tells_no_retry(slow_serv
 def test_a_cancel_that_comes_first_cancels_the_request_when_it_starts(slow_service):
     service, client, seen = slow_service
     client.cancel("job-4")
-    assert wait_until(lambda: service.cancels.was_cancelled("job-4"), 5)
+    assert wait_until(lambda: service.cancels.was_cancelled("job-4"), 30)
     with cancel.entered(cancel.Scope("job-4")), pytest.raises(TapaError) as info:
         client.call(SLOW, schemas.PlanRequest(instruction="hi", objects=[]))
     assert info.value.code == ErrorCode.CANCELLED and seen["ids"] == []
@@ -133,7 +133,7 @@ def test_a_cancel_that_comes_first_cancels_the_request_when_it_starts(slow_servi
 def test_a_bad_request_id_is_invalid(slow_service, session, attachment):
     _, _, seen = slow_service
     replies = session.get(SLOW.key(), payload=codec.encode(schemas.PlanRequest(instruction="hi", objects=[])),
-                          attachment=attachment, timeout=5)  # fmt: skip
+                          attachment=attachment, timeout=30)  # fmt: skip
     (reply,) = list(replies)
     assert reply.err is not None
     error = codec.decode_error(reply.err.payload.to_bytes(), "msgpack")
@@ -158,20 +158,32 @@ def test_registry_forgets_old_cancels_and_closed_scopes():
 
 def test_zenoh_cancellation_token_ends_a_get_without_telling_the_queryable(session, bus_config):
     """Why the cancel key exists: Zenoh's own cancellation is the caller's alone."""
+    token = zenoh.CancellationToken()
+    get_ended = threading.Event()
     finished = threading.Event()
     other = bus.open_session(bus_config, "other")
 
     def answer_late(query: zenoh.Query) -> None:
-        threading.Thread(target=lambda: (time.sleep(1.0), finished.set(), query.drop())).start()
+        if query.payload is not None and query.payload.to_bytes() == b"probe":
+            query.reply(str(query.key_expr), b"ready")
+            query.drop()
+            return
+
+        def work() -> None:
+            token.cancel()  # the caller gives up while the queryable works on its query
+            get_ended.wait(30)  # work on until the caller's get has returned, never told of the cancel
+            finished.set()
+            query.drop()
+
+        threading.Thread(target=work).start()
 
     queryable = other.declare_queryable("test/late", answer_late, complete=True)
     try:
-        time.sleep(0.3)
-        token = zenoh.CancellationToken()
-        threading.Timer(0.2, token.cancel).start()
-        assert list(session.get("test/late", payload=b"x", timeout=10, cancellation_token=token)) == []
+        wait_answered(session, "test/late", b"probe")
+        assert list(session.get("test/late", payload=b"x", timeout=30, cancellation_token=token)) == []
+        # Had the token not ended the wait, the get would have waited for the queryable to give up (30 s).
         assert not finished.is_set(), "the get waited for the queryable's answer"
-        assert finished.wait(3), "the queryable went on with its work"
     finally:
+        get_ended.set()
         queryable.undeclare()
         other.close()

@@ -81,14 +81,14 @@ def test_up_status_down_with_two_detectors_and_two_planners(tmp_path):
         assert httpx.delete(f"{url}/v1/plans/{job}", timeout=30).json()["status"] == "cancelled"
         logs = list((tmp_path / "run" / "logs").glob("planner*.log"))
         said = lambda: any(f"request {job} was cancelled" in p.read_text(errors="replace") for p in logs)  # noqa: E731
-        assert logs and wait_until(said, 15), "the planner never heard the cancel (is tapa/cancel/* allowed?)"
+        assert logs and wait_until(said, 30), "the planner never heard the cancel (is tapa/cancel/* allowed?)"
         anonymous = BusConfig(connect=[env["TAPA_BUS_CONNECT"]], connect_timeout_s=2)
         with pytest.raises(TapaError):
             bus.open_session(anonymous, "intruder").close()
     finally:
         down = _tapa(["down"], env, 60)
     assert down.returncode == 0
-    _, alive_after = psutil.wait_procs(family, timeout=5)
+    _, alive_after = psutil.wait_procs(family, timeout=30)
     assert not alive_after, "processes left behind by 'tapa down'"
     assert _tapa(["status"], env, 30).returncode == 1
 
@@ -137,7 +137,7 @@ def test_down_stops_the_services_when_the_supervisor_was_killed(tmp_path):
     finally:
         down = _tapa(["down"], env, 60)
     assert down.returncode == 0 and "stack stopped" in down.stderr
-    _, alive_after = psutil.wait_procs(services, timeout=5)
+    _, alive_after = psutil.wait_procs(services, timeout=30)
     assert not alive_after, "orphaned services left running"
     assert _tapa(["status"], env, 30).returncode == 1
 

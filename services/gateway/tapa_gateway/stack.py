@@ -19,6 +19,7 @@ import socket
 import sys
 import time
 import xmlrpc.client
+from collections import Counter
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -27,6 +28,7 @@ from tapa_shared import acl, bus, keys
 from tapa_shared.acl import Credentials
 from tapa_shared.config import BusConfig
 from tapa_shared.errors import ErrorCode, TapaError
+from tapa_shared.logins import Logins
 
 from . import supervision
 from .supervision import LIVE_STATES, ProcessState, Program, RunDir, Supervision
@@ -227,6 +229,10 @@ def up(
     else:
         creds = Credentials.create(folder, bus_cfg.connect)
     if creds is not None:
+        # The outside clients' logins ('tapa login create') outlive the credentials: let them in again.
+        logins = Logins.local(run.path)
+        logins.point_at(bus_cfg.connect)
+        creds.admit(logins.passwords())
         bus_cfg = creds.bus_for("tapa", bus_cfg)
     try:
         supervision.write_config(run, _programs(want, creds, join), node, supervise)
@@ -234,7 +240,8 @@ def up(
         raise TapaError(ErrorCode.INVALID, str(exc)) from None
     proc = supervision.start(run)
     try:
-        alive = _wait(run, proc.poll, want, node, bus_cfg, timeout, progress, joined=join is not None)
+        # Joining: a router token besides ours shows that the link to the other host is up.
+        alive = _wait(run, proc.poll, want, node, bus_cfg, timeout, progress, routers=2 if join else 1)
         return UpResult(alive=alive, pid=proc.pid, log=str(run.logs))
     except BaseException:
         down(run_dir=run.path)
@@ -263,9 +270,12 @@ def _wait(
     bus_cfg: BusConfig,
     timeout: float,
     progress: Callable[[int, int], None] | None,
-    joined: bool,
+    routers: int,
 ) -> dict[str, list[str]]:
-    """Wait until every supervised process holds its token for its current pid; return their instance ids."""
+    """Wait until every supervised process holds its token for its current pid and ``routers`` routers hold theirs.
+
+    Returns the instance ids of the supervised processes.
+    """
     deadline = time.monotonic() + timeout
     total = sum(want.values())
     session = live = None
@@ -281,8 +291,7 @@ def _wait(
                     pass  # the router is still starting
             alive = live.keys() if live is not None else set()
             done = {name for name, key in fresh.items() if key in alive}
-            # Joining: a router token besides ours shows that the link to the other host is up.
-            linked = not joined or len(bus.instances_of(alive, "router")) > 1
+            linked = len(bus.instances_of(alive, "router")) >= routers
             if progress:
                 progress(len(done), total)
             if len(done) == total and linked:
@@ -290,7 +299,7 @@ def _wait(
             if time.monotonic() > deadline:
                 if len(done) == total:
                     raise _not_up(
-                        run, [], f"no link to the joined router after {timeout:g} s", str(run.logs / "router.log")
+                        run, [], f"no link to the other routers after {timeout:g} s", str(run.logs / "router.log")
                     )
                 missing = sorted({p.name for p in states} - done) or sorted(want)
                 raise _not_up(run, missing, f"not alive after {timeout:g} s")
@@ -300,6 +309,35 @@ def _wait(
             live.close()
         if session is not None:
             session.close()
+
+
+def restart_router(bus_cfg: BusConfig, timeout: float = 60.0, run_dir: Path | None = None) -> float:
+    """Restart the local stack's router, which reads its logins and ACL only as it starts; wait until all is back.
+
+    The other processes keep running and reconnect by themselves; a request on its way through the
+    router meanwhile fails (``unavailable`` or ``timeout``). Returns the seconds from the stop until
+    every supervised process held its token again, with as many routers linked as before.
+    """
+    run = RunDir(run_dir or acl.run_dir())
+    head = supervision.supervisor(run)
+    if head is None:
+        raise TapaError(ErrorCode.UNAVAILABLE, f"no stack runs from {run.path} ('tapa up' starts one)")
+    try:
+        routers = len(status(bus_cfg, run_dir=run.path).alive.get("router", []))  # other hosts' too
+    except TapaError:  # the router is down already: it will start with the new files all the same
+        routers = 1
+    try:
+        want = Counter(p.service for p in supervision.processes(run))
+        started = time.monotonic()
+        supervision.restart(run, "router")
+    except (OSError, xmlrpc.client.Error) as exc:
+        raise TapaError(ErrorCode.UNAVAILABLE, f"supervisord did not restart the router: {exc}") from None
+
+    def exited() -> int | None:
+        return None if head.is_running() else 1
+
+    _wait(run, exited, want, run.host.read_text().strip(), bus_cfg, timeout, None, routers=max(routers, 1))
+    return time.monotonic() - started
 
 
 def down(timeout: float = 10.0, run_dir: Path | None = None) -> bool:

@@ -25,7 +25,7 @@ from typing import IO
 
 import psutil
 from supervisor import childutils
-from supervisor.xmlrpc import SupervisorTransport
+from supervisor.xmlrpc import Faults, SupervisorTransport
 
 MARKER = "TAPA_STACK_RUN_DIR"
 LISTENER = "restarts"
@@ -259,6 +259,20 @@ def rpc(run: RunDir) -> xmlrpc.client.ServerProxy:
     return xmlrpc.client.ServerProxy(
         "http://localhost", transport=SupervisorTransport(None, None, f"unix://{run.socket}")
     )
+
+
+def restart(run: RunDir, name: str) -> None:
+    """Stop process ``name`` (if it runs) and start it again; this is not one of the restarts counted.
+
+    Raises OSError or xmlrpc.client.Fault when supervisord does not answer or refuses.
+    """
+    server = rpc(run).supervisor
+    try:
+        server.stopProcess(name, True)
+    except xmlrpc.client.Fault as exc:
+        if exc.faultCode != Faults.NOT_RUNNING:
+            raise
+    server.startProcess(name, False)  # its liveliness token, not supervisord's start time, tells when it serves
 
 
 def processes(run: RunDir) -> list[ProcessState]:

@@ -1,9 +1,9 @@
 """``tapa``: one command-line entry point for people.
 
-Stack control (up/down/status), planning and exploring through the gateway over Zenoh,
-history from the gateway's database, the components' dataflow (``tapa graph``), and — where
-those parts are installed — the evaluator (``tapa eval``) and the tuning pipeline
-(``tapa data``, ``tapa tune``).
+Stack control (up/down/status), logins for outside Zenoh clients (``tapa login``), planning and
+exploring through the gateway over Zenoh, history from the gateway's database, the components'
+dataflow (``tapa graph``), and — where those parts are installed — the evaluator (``tapa eval``)
+and the tuning pipeline (``tapa data``, ``tapa tune``).
 Data goes to stdout (``--json`` for scripts), progress and diagnostics to stderr.
 Exit codes: 0 success, 1 failure reported by a service, 2 usage error.
 """
@@ -30,6 +30,7 @@ from tapa_shared.client import Client
 from tapa_shared.config import BusConfig
 from tapa_shared.endpoint import Endpoint
 from tapa_shared.errors import TapaError
+from tapa_shared.logins import Login, Logins, check_name
 from tapa_shared.schemas import (
     ExploreReply,
     ExploreRequest,
@@ -150,6 +151,7 @@ def main(ctx: click.Context, config: str | None, progress: bool) -> None:
     tapa plan "turn on the TV" --objects Television,RemoteControl,Sofa --json
     tapa explore FloorPlan21 --strategy blockwise
     tapa status | tapa history | tapa graph | tapa down
+    tapa login create robot      a Zenoh login for an outside client (docs/clients.md)
     """
     ctx.ensure_object(dict)
     ctx.obj["config"] = config
@@ -307,12 +309,14 @@ def status(ctx: click.Context, as_json: bool) -> None:
     except TapaError as exc:
         _fail(exc)
     restarts = found.restarts()
+    logins = _logins()
     if as_json:
         report = {
             "alive": found.alive,
             "hosts": found.hosts,
             "restarts": restarts,
             "supervised": [msgspec.to_builtins(p) for p in found.supervised],
+            "logins": [{"name": login.name, "created": login.created} for login in logins],
         }
         click.echo(json.dumps(report, indent=2))
     else:
@@ -329,8 +333,145 @@ def status(ctx: click.Context, as_json: bool) -> None:
         for service in stack.SERVICES:
             if service not in found.alive:
                 click.echo(f"{'-':12s} {service:9s} {0:5d} {'-':>8s}  DOWN")
+        if logins:
+            click.echo(f"logins: {', '.join(f'{login.name} (created {login.created})' for login in logins)}")
     if not found.alive:
         sys.exit(1)
+
+
+def _logins() -> list[Login]:
+    """This host's logins for outside clients; a file that is not one is reported on stderr and left out."""
+    try:
+        return Logins.local().all()
+    except TapaError as exc:
+        click.echo(f"tapa: warning: {exc.message}", err=True)
+        return []
+
+
+@main.group()
+def login() -> None:
+    """Logins for outside Zenoh clients (a robot's own stack, z_get): the tapa CLI's rights, a password each.
+
+    A login may ask the gateway (tapa/plan, tapa/explore), cancel its own requests, watch
+    liveliness tokens and receive replies; it cannot serve any key or pose as a service.
+    'create' writes <run dir>/logins/NAME.json5, a Zenoh client configuration holding its
+    password (mode 600), and prints its path. The router reads its logins only as it starts, so
+    with a stack running here 'create' and 'revoke' restart it (a few seconds: requests on their
+    way through it fail, the services reconnect by themselves); with none, the login is let in at
+    the next 'tapa up'. Logins outlive 'tapa down'. See docs/clients.md.
+
+    \b
+    tapa login create robot      then: zenoh.Config.from_file(".tapa/logins/robot.json5")
+    tapa login list
+    tapa login revoke robot
+    """
+
+
+def _login_name(ctx: click.Context, param: click.Parameter, value: str) -> str:
+    try:
+        return check_name(value)
+    except ValueError as exc:
+        raise click.BadParameter(str(exc)) from None
+
+
+def _login_options(f: Callable) -> Callable:
+    """NAME, ``--timeout`` and ``--json``: what 'login create' and 'login revoke' share."""
+    f = click.option("--json", "as_json", is_flag=True, help="Print the outcome as JSON.")(f)
+    f = click.option(
+        "--timeout", default=60.0, show_default=True, help="Seconds to wait for the stack after the router restart."
+    )(f)
+    return click.argument("name", callback=_login_name)(f)
+
+
+def _let_in(ctx: click.Context, logins: Logins, timeout: float) -> str:
+    """Give the local router the logins as they are now; say on stderr when they take effect.
+
+    Returns what happened to the router: "restarted", "not running" or "insecure".
+    """
+    if supervision.supervisor(supervision.RunDir(run_dir())) is None:
+        click.echo("tapa: no stack runs here: its router lets the logins in at the next 'tapa up'", err=True)
+        return "not running"
+    creds = local_credentials()
+    if not creds.acl_file.is_file():
+        click.echo(
+            "tapa: the stack here runs without access control (tapa up --insecure): logins are used from the "
+            "next 'tapa up' without --insecure",
+            err=True,
+        )
+        return "insecure"
+    try:
+        creds.admit(logins.passwords())
+    except TapaError as exc:  # a file in the logins folder that is not a login
+        _fail(exc)
+    click.echo(
+        "tapa: restarting the router, which reads its logins as it starts (requests on their way through it "
+        "fail meanwhile; the services reconnect by themselves)",
+        err=True,
+    )
+    try:
+        took = stack.restart_router(_bus(ctx), timeout)
+    except TapaError as exc:
+        _fail(TapaError(exc.code, f"the logins are written and the router was restarted, but: {exc.message}"))
+    click.echo(
+        f"tapa: router restarted with the logins; every process was back on the bus after {took:.1f} s", err=True
+    )
+    return "restarted"
+
+
+@login.command("create")
+@_login_options
+@click.option("--force", is_flag=True, help="Give an existing login a new password (its present file stops working).")
+@click.pass_context
+def login_create(ctx: click.Context, name: str, timeout: float, as_json: bool, force: bool) -> None:
+    """Create login NAME for an outside client and print the path of its Zenoh configuration file.
+
+    Exit 1 if NAME exists (--force gives it a new password instead).
+    """
+    logins = Logins.local()
+    # The running stack's router, else the one 'tapa up' would start.
+    endpoints = local_credentials().endpoints() or load_config(BusConfig, "bus", ctx.obj.get("config")).connect
+    try:
+        made = logins.create(name, endpoints, force)
+    except TapaError as exc:
+        _fail(exc)
+    router = _let_in(ctx, logins, timeout)
+    if as_json:
+        click.echo(json.dumps({**made.public(), "endpoints": endpoints, "router": router}, indent=2))
+    else:
+        click.echo(str(made.file))
+
+
+@login.command("revoke")
+@_login_options
+@click.pass_context
+def login_revoke(ctx: click.Context, name: str, timeout: float, as_json: bool) -> None:
+    """Remove login NAME: its file, and its place in the router (sessions open with it end). Exit 1 if none."""
+    logins = Logins.local()
+    try:
+        path = logins.revoke(name)
+    except TapaError as exc:
+        _fail(exc)
+    click.echo(f"tapa: login {name} revoked ({path} removed)", err=True)
+    router = _let_in(ctx, logins, timeout)
+    if as_json:
+        click.echo(json.dumps({"name": name, "file": str(path), "router": router}, indent=2))
+
+
+@login.command("list")
+@click.option("--json", "as_json", is_flag=True, help="Print [{name, created, file}] as JSON.")
+def login_list(as_json: bool) -> None:
+    """Every login: its name, when its password was made, its file (never the password)."""
+    try:
+        logins = Logins.local().all()
+    except TapaError as exc:
+        _fail(exc)
+    if as_json:
+        click.echo(json.dumps([login.public() for login in logins], indent=2))
+        return
+    if not logins:
+        click.echo("tapa: no logins ('tapa login create NAME' makes one)", err=True)
+    for login in logins:
+        click.echo(f"{login.name:16s} {login.created}  {login.file}")
 
 
 @main.command()

@@ -56,7 +56,7 @@ format: $(STAMP)
 
 compose-check: .venv-compose/.installed $(STAMP)
 
-# Containers, with podman (README, "Containers: compose"): its settings for this project are in one file,
+# Containers, with podman (docs/deployment.md, "Containers: compose"): its settings for this project are in one file,
 # deploy/podman/containers.conf. podman and runc, netavark and aardvark-dns (names on container
 # networks) with the iptables it drives, and mmdebstrap (the base image, from Debian packages) are
 # installed from Debian when missing.

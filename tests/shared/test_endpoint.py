@@ -67,10 +67,10 @@ def test_the_dataflow_has_no_cycle_and_names_every_component() -> None:
     assert all(e.template in text for e in keys.ENDPOINTS)
 
 
-def test_the_readme_key_table_is_the_declared_key_space() -> None:
-    readme = (ROOT / "README.md").read_text()
+def test_the_key_table_is_the_declared_key_space() -> None:
+    architecture = (ROOT / "docs" / "architecture.md").read_text()
     table = keys.key_table()
-    assert table in readme, "README.md's key table differs from tapa_shared.keys.key_table(); paste it again"
+    assert table in architecture, "docs/architecture.md's key table differs from keys.key_table(); paste it again"
 
 
 def test_no_service_writes_a_key_by_hand() -> None:

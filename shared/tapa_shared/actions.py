@@ -136,6 +136,14 @@ class Thing:
         return self.info.object_type
 
 
+def _copy_thing(thing: Thing) -> Thing:
+    # A search copies many: dataclasses.replace and copy.copy are several times slower than this.
+    twin = object.__new__(Thing)
+    twin.__dict__.update(thing.__dict__)
+    twin.parents = list(thing.parents)
+    return twin
+
+
 @dataclass
 class Outcome:
     """What one step did: ``status`` is ok, hallucinated or counterfactual."""
@@ -172,6 +180,18 @@ class World:
         self.near_parents: set[str] = set()
         for name, args in init:
             self._initialise(name, args)
+
+    def copy(self) -> World:
+        """An independent world in the same state (a planner's search branches from one)."""
+        twin = object.__new__(World)
+        twin.reach = self.reach
+        twin.things = {i: _copy_thing(t) for i, t in self.things.items()}
+        twin.by_type = {typ: [twin.things[t.id] for t in group] for typ, group in self.by_type.items()}
+        twin.hands = list(self.hands)
+        twin.at = self.at
+        twin.near = set(self.near)
+        twin.near_parents = set(self.near_parents)
+        return twin
 
     # --- queries ------------------------------------------------------------------------
 
@@ -620,8 +640,12 @@ def type_objects(types: Iterable[str]) -> list[ObjectInfo]:
     return out
 
 
-def _with_fixture(object_type: str) -> tuple[str, ...]:
-    return tuple(dict.fromkeys((object_type, *ithor.SAME_FIXTURE.get(object_type, ()))))
+def listed_target(name: str) -> Resolution:
+    """What a target written as a listed type means to a world built from a list: that type, or any
+    listed part of its fixture ("sink": the basin to place in); ``person`` is the hand-over target."""
+    if name == PERSON:
+        return Resolution(name, person=True)
+    return Resolution(name, tuple(dict.fromkeys((name, *ithor.SAME_FIXTURE.get(name, ())))))
 
 
 class PlanChecker:
@@ -638,6 +662,5 @@ class PlanChecker:
         self.world = World(type_objects(listed), opened)
 
     def check(self, step: PlanStep) -> Outcome:
-        """Apply ``step``; a target may be any listed part of its fixture ("sink": the basin to place in)."""
-        targets = [Resolution(t, person=True) if t == PERSON else Resolution(t, _with_fixture(t)) for t in step.targets]
-        return self.world.step(step.action, step.text, targets)
+        """Apply ``step``; a target may be any listed part of its fixture (``listed_target``)."""
+        return self.world.step(step.action, step.text, [listed_target(t) for t in step.targets])

@@ -96,6 +96,10 @@ SAME_FIXTURE: dict[str, tuple[str, ...]] = {
 }
 # The openable types whose instances start open in the floor plans (every box and laptop; no other).
 OPEN_AT_START = frozenset({"Box", "Laptop"})
+# The types of which some instance starts open / switched on in some floor plan (the others never
+# do; tests/shared/test_symbolic.py recomputes them): what a planner not told how a scene starts allows for.
+MAY_START_OPEN = frozenset({"Blinds", "Box", "Laptop"})
+MAY_START_ON = frozenset({"DeskLamp", "FloorLamp", "LightSwitch"})
 _KNOWN = frozenset(OBJECT_TYPES)
 
 

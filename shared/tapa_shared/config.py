@@ -141,7 +141,11 @@ def _read_secret(env: str) -> str:
 def load(cls: type[T], section: str, path: str | os.PathLike | None = None, **overrides: Any) -> T:
     """Build ``cls`` from defaults < TOML ``[section]`` < env ``TAPA_<SECTION>_<FIELD>`` (or the file
     named by ``TAPA_<SECTION>_<FIELD>_FILE``) < overrides."""
-    table = read_file(path).get(section, {})
+    return from_table(cls, section, read_file(path).get(section, {}), **overrides)
+
+
+def from_table(cls: type[T], section: str, table: dict[str, Any], **overrides: Any) -> T:
+    """``load`` with the ``[section]`` table already read (a caller that assembles it from several files)."""
     hints = typing.get_type_hints(cls)
     names = {f.name for f in dataclasses.fields(cls)}
     unknown = set(table) - names

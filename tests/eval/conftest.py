@@ -1,11 +1,15 @@
-"""Fixtures for TaPA-Bench tests: a real simulator process, and ground truth fetched from it over the bus."""
+"""Fixtures for TaPA-Bench tests: a real simulator process, ground truth fetched from it over the bus, and the
+task splits with their reference plans."""
 
 from __future__ import annotations
 
 import pytest
 
 from tapa_eval.remote import Remote
-from tapatest import VENV_BIN, Processes, bus_env, wait_alive
+from tapa_eval.tasks import Task, load_tasks, read_references, reference_path
+from tapatest import ROOT, VENV_BIN, Processes, bus_env, wait_alive
+
+TASKS = ROOT / "eval" / "tasks"
 
 
 @pytest.fixture(scope="module")
@@ -26,3 +30,23 @@ def sim(router_endpoint, bus_config, tmp_path_factory):
 def truth(sim):
     """Ground truth of a scene by id (cached by the Remote)."""
     return sim.truth
+
+
+def _split(name: str) -> tuple[list[Task], dict]:
+    """A split of eval/tasks and its reference plans by task id, both read without a problem."""
+    path = TASKS / f"{name}.jsonl"
+    tasks, problems = load_tasks(path)
+    assert problems == []
+    plans, bad = read_references(reference_path(path).read_text())
+    assert bad == []
+    return tasks, plans
+
+
+@pytest.fixture(scope="module")
+def validation():
+    return _split("validation")
+
+
+@pytest.fixture(scope="module")
+def test_split():
+    return _split("test")

@@ -3,26 +3,13 @@ the validation set and its reference plans, the paper's own example plans, task 
 
 from __future__ import annotations
 
-import pytest
-
 from tapa_eval.judge import judge
 from tapa_eval.runner import prepare
-from tapa_eval.tasks import Task, load_tasks, read_references, read_tasks, reference_path
+from tapa_eval.tasks import Task, read_tasks
 from tapa_shared.actions import World
 from tapa_shared.plans import format_plan
-from tapatest import ROOT
 
-VALIDATION = ROOT / "eval" / "tasks" / "validation.jsonl"
 VALIDATION_SCENES = {f"FloorPlan{base + i}" for base in (0, 200, 300, 400) for i in range(21, 26)}
-
-
-@pytest.fixture(scope="module")
-def validation():
-    tasks, problems = load_tasks(VALIDATION)
-    assert problems == []
-    plans, bad = read_references(reference_path(VALIDATION).read_text())
-    assert bad == []
-    return tasks, plans
 
 
 def test_validation_set_covers_every_scene_and_room(validation, truth):

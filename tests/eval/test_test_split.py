@@ -9,35 +9,23 @@ import re
 import subprocess
 from collections import Counter
 
-import pytest
-
 from tapa_eval.judge import judge
 from tapa_eval.runner import prepare
-from tapa_eval.tasks import World, load_tasks, read_references, reference_path
+from tapa_eval.tasks import World
 from tapa_shared.ithor import split_of
 from tapa_shared.plans import format_plan
 from tapatest import ROOT, VENV_BIN, bus_env
 
 TEST = ROOT / "eval" / "tasks" / "test.jsonl"
-VALIDATION = ROOT / "eval" / "tasks" / "validation.jsonl"
 TEST_SCENES = {f"FloorPlan{base + i}" for base in (0, 200, 300, 400) for i in range(26, 31)}
 TAGS = {"compound", "indirect"}
-
-
-@pytest.fixture(scope="module")
-def test_split():
-    tasks, problems = load_tasks(TEST)
-    assert problems == []
-    plans, bad = read_references(reference_path(TEST).read_text())
-    assert bad == []
-    return tasks, plans
 
 
 def _words(text: str) -> str:
     return re.sub(r"[^a-z ]+", "", text.lower()).strip()
 
 
-def test_test_split_is_on_the_test_scenes_only_and_balanced(test_split, truth):
+def test_test_split_is_on_the_test_scenes_only_and_balanced(test_split, validation, truth):
     tasks, plans = test_split
     feasible = [t for t in tasks if not t.infeasible]
     assert len(feasible) >= 64
@@ -50,8 +38,7 @@ def test_test_split_is_on_the_test_scenes_only_and_balanced(test_split, truth):
     infeasible = [t for t in tasks if t.infeasible]
     assert infeasible and len(infeasible) < len(feasible) / 4  # a few, most tasks are feasible
     # written apart from validation: no instruction is one of validation's
-    validation, _ = load_tasks(VALIDATION)
-    assert not {_words(t.instruction) for t in tasks} & {_words(t.instruction) for t in validation}
+    assert not {_words(t.instruction) for t in tasks} & {_words(t.instruction) for t in validation[0]}
     assert len({_words(t.instruction) for t in tasks}) == len(tasks)
 
 

@@ -30,6 +30,13 @@ def test_unknown_shipped_model_name() -> None:
     assert "tapa-smollm2-135m, smollm2-135m" in bad_model(model="llama-70b").message
 
 
+def test_shipped_model_that_cannot_be_assembled(tmp_path: Path) -> None:
+    blocker = tmp_path / "models"
+    blocker.write_text("a file where model_dir should be")
+    message = bad_model(model="gemma3-270m", model_dir=str(blocker)).message
+    assert message.startswith(f"shipped model 'gemma3-270m': could not assemble Gemma 3 270M into {blocker}/")
+
+
 def test_untuned_base_model_gets_the_few_shot_examples() -> None:
     untuned = Planner(PlannerConfig(model="smollm2-135m"))
     assert untuned.model_id == "SmolLM2-135M-Instruct.Q4_1.gguf" and untuned.model.lora_path is None

@@ -1,6 +1,7 @@
 """The expert generator: every sample it emits is accepted by TaPA-Bench's judge for its list."""
 
 import random
+import re
 import string
 
 import pytest
@@ -8,7 +9,7 @@ import pytest
 from tapa_shared import ithor
 from tapa_shared.ithor import ROOM_TYPES
 from tapa_shared.plans import parse_plan, render_objects
-from tapa_train import augment, expert, filters, judging
+from tapa_train import augment, expert, families, filters, judging
 from tapa_train.families import CLOSABLE_FOR, FAMILIES, OPENABLE, PRESS_SWITCHES, ROTARY, SLICEABLE, SMALL, SURFACES
 from tapa_train.scenes import scenes
 
@@ -53,6 +54,44 @@ def test_phrasings_only_use_required_roles():
         for text in fam.phrasings:
             fields = {f for _, f, _, _ in string.Formatter().parse(text) if f}
             assert fields <= set(fam.roles), (fam.name, text)
+
+
+GOOD_FAMILY = """
+[[family]]
+name = "switch_on"
+rooms = ["Kitchen"]
+roles.dev = ["PRESS_SWITCHES", "Faucet"]
+plan = [["move_to", "dev"], ["switch", "dev", true], ["goal", "on", "dev"]]
+phrasings = ["Turn on the {dev}."]
+"""
+
+
+def test_a_family_is_data_and_its_plan_is_builder_calls():
+    (fam,) = families.parse(GOOD_FAMILY)
+    assert fam.roles == {"dev": (*PRESS_SWITCHES, "Faucet")} and fam.rooms == ("Kitchen",) and fam.weight == 1.0
+    p = families.PlanBuilder({"dev": "Faucet"}, random.Random(0))
+    fam.build(p)
+    assert [s.text for s in p.steps] == ["Move to the faucet", "Rotate the handle of the faucet to turn it on"]
+    assert p.goals == [["on", "Faucet"]]
+
+
+@pytest.mark.parametrize(
+    ("change", "message"),
+    [
+        (('rooms = ["Kitchen"]', 'rooms = ["Kitchn"]'), 'rooms must be "all" or some of'),
+        (('"Faucet"]', '"Tap"]'), "'Tap' is neither an object type nor a class"),
+        (('"PRESS_SWITCHES", "Faucet"', ""), "a role with no types can never be bound"),
+        (('"move_to"', '"walk_to"'), "no plan call 'walk_to'"),
+        (('["goal", "on", "dev"]', '["goal", "on", "lamp"]'), "its plan does not run: KeyError"),
+        (('["switch", "dev", true]', '["switch", "dev"]'), "its plan does not run: TypeError"),
+        (('rooms = ["Kitchen"]', 'rooms = ["Kitchen"]\nweigth = 2.0'), "unknown keys: weigth"),
+        (("phrasings = ", "phrasing = "), "missing keys: phrasings"),
+        (('rooms = ["Kitchen"]', 'rooms = ["Kitchen"]\nfit_in = "dest"'), "fit_in 'dest' is not one of"),
+    ],
+)
+def test_a_family_that_cannot_work_is_refused_by_name(change, message):
+    with pytest.raises(families.FamilyError, match=f"^families.toml, family 'switch_on': .*{re.escape(message)}"):
+        families.parse(GOOD_FAMILY.replace(*change))
 
 
 def test_object_classes_match_the_metadata_flags():

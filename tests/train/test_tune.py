@@ -9,6 +9,7 @@ import sys
 
 import pytest
 
+from tapa_shared import shipped_models
 from tapa_shared.prompts import plan_prompt
 from tapa_train import augment, base, dataset, expert, export, tune
 from tapatest import wait_until
@@ -81,7 +82,7 @@ def test_export_lora_gguf_and_llama_cpp_runs_it(trained, tmp_path):
     path = export.export_lora(summary["adapter"], tmp_path / "lora.gguf")
     meta = export.read_metadata(path)
     assert meta["tapa.dataset_sha256"] == dataset.file_hash(cfg.dataset)
-    assert meta["tapa.steps"] == str(cfg.max_steps) and meta["tapa.base_model"] == base.SHIPPED_FILE
+    assert meta["tapa.steps"] == str(cfg.max_steps) and meta["tapa.base_model"] == shipped_models.SMOLLM2_FILE
     card = json.loads(path.with_suffix(".json").read_text())
     assert card["kind"] == "lora" and card["training"]["steps"] == cfg.max_steps
     llm = llama_cpp.Llama(model_path=str(base.shipped_gguf()), lora_path=str(path), n_ctx=512, seed=0, verbose=False)
@@ -128,6 +129,15 @@ def test_base_model_transformers_cannot_load_names_the_architecture(tmp_path):
     writer.close()
     with pytest.raises(base.BaseModelError, match="architecture 'mamba9000'"):
         base.load(path)
+
+
+def test_shipped_base_model_that_cannot_be_assembled(tmp_path, monkeypatch):
+    blocker = tmp_path / "cache"
+    blocker.write_text("a file where the cache folder should be")
+    monkeypatch.setenv("TAPA_TRAIN_CACHE", str(blocker))
+    with pytest.raises(base.BaseModelError, match=f"base gemma3-270m: could not assemble Gemma 3 270M into {blocker}/"):
+        base.resolve("gemma3-270m")
+    assert base.resolve(None) == base.resolve("smollm2-135m") == shipped_models.smollm2()
 
 
 def test_resume_refuses_a_different_dataset(trained, tmp_path):

@@ -145,22 +145,19 @@ def bind(
     fam: Family, objects: Iterable[str], rng: random.Random, used: set[str] | None = None
 ) -> dict[str, str] | None:
     """Role -> object type for this list (objects in ``used`` excluded and then added), or None when
-    a required role has no object or a few draws find no binding that ``fam.fits``."""
+    a role has no object or a few draws find no binding that ``fam.fits``."""
     present = set(objects)
     used = set() if used is None else used
     for _ in range(4):
         taken = set(used)
         binding: dict[str, str] = {}
-        for roles, required in ((fam.roles, True), (fam.optional, False)):
-            for role, types in roles.items():
-                choices = [t for t in types if t in present and t not in taken]
-                if not choices:
-                    if required:
-                        return None
-                    continue
-                binding[role] = rng.choice(choices)
-                taken.add(binding[role])
-        if fam.fits is None or fam.fits(binding):
+        for role, types in fam.roles.items():
+            choices = [t for t in types if t in present and t not in taken]
+            if not choices:
+                return None
+            binding[role] = rng.choice(choices)
+            taken.add(binding[role])
+        if fam.fits(binding):
             used |= set(binding.values())
             return binding
     return None

@@ -1,8 +1,10 @@
 """Recipes: one TOML file with ``[data]``, ``[tune]`` and ``[export]`` that reproduces a model.
 
 ``--recipe default`` names a recipe shipped in this package (``recipes/default.toml``); any other
-value is a path. Values can be overridden by the environment (``TAPA_TUNE_MAX_STEPS=20``, see
-tapa_shared.config).
+value is a path. A recipe that starts with ``extends = "default"`` (a shipped name, or a path
+relative to its own folder) is that recipe with its own keys on top, key by key, so a variant
+states only what it changes. Values can be overridden by the environment
+(``TAPA_TUNE_MAX_STEPS=20``, see tapa_shared.config).
 """
 
 from __future__ import annotations
@@ -50,21 +52,51 @@ class Recipe:
     export: ExportConfig
 
 
-def recipe_path(name: str) -> Path:
+SECTIONS = ("data", "tune", "export")
+
+
+def _find(name: str, folder: Path | None = None) -> Path | None:
+    """A shipped recipe by name, else the file ``name`` (relative to ``folder`` when given)."""
     shipped = resources.files("tapa_train").joinpath("recipes", f"{name}.toml")
     if shipped.is_file():
         return Path(str(shipped))
-    path = Path(name)
-    if not path.is_file():
-        raise config.ConfigError(f"no recipe {name!r}: neither a shipped recipe nor a file")
-    return path
+    path = folder / name if folder else Path(name)
+    return path if path.is_file() else None
+
+
+def _tables(path: Path, seen: tuple[Path, ...] = ()) -> dict[str, dict]:
+    """The recipe's sections, each on top of the same section of the recipe it extends."""
+    if path.resolve() in seen:
+        chain = " -> ".join(str(p) for p in (*seen, path.resolve()))
+        raise config.ConfigError(f"recipes extend each other in a circle: {chain}")
+    doc = config.read_file(path)
+    unknown = set(doc) - {"extends", *SECTIONS}
+    if unknown:
+        raise config.ConfigError(f"recipe {path}: unknown keys {', '.join(sorted(unknown))} (a recipe has extends, "
+                                 f"[data], [tune], [export])")  # fmt: skip
+    for section in SECTIONS:
+        if not isinstance(doc.get(section, {}), dict):
+            raise config.ConfigError(f"recipe {path}: {section} must be a table ([{section}])")
+    parent = doc.get("extends")
+    if parent is None:
+        return {section: doc.get(section, {}) for section in SECTIONS}
+    if not isinstance(parent, str) or not parent:
+        raise config.ConfigError(f"recipe {path}: extends must name a recipe, got {parent!r}")
+    parent_path = _find(parent, path.parent)
+    if parent_path is None:
+        raise config.ConfigError(f"recipe {path} extends {parent!r}: neither a shipped recipe nor a file")
+    base = _tables(parent_path, (*seen, path.resolve()))
+    return {section: {**base[section], **doc.get(section, {})} for section in SECTIONS}
 
 
 def load(name: str) -> Recipe:
-    path = recipe_path(name)
+    path = _find(name)
+    if path is None:
+        raise config.ConfigError(f"no recipe {name!r}: neither a shipped recipe nor a file")
+    tables = _tables(path)
     return Recipe(
         path=path,
-        data=config.load(DataConfig, "data", path),
-        tune=config.load(TuneConfig, "tune", path),
-        export=config.load(ExportConfig, "export", path),
+        data=config.from_table(DataConfig, "data", tables["data"]),
+        tune=config.from_table(TuneConfig, "tune", tables["tune"]),
+        export=config.from_table(ExportConfig, "export", tables["export"]),
     )

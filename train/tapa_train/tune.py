@@ -35,7 +35,7 @@ DEFAULT_TARGETS = ["q_proj", "k_proj", "v_proj", "o_proj", "gate_proj", "up_proj
 class TuneConfig:
     dataset: str = "artifacts/train/dataset.jsonl"
     out: str = "artifacts/train/run"
-    base: str = "smollm2-135m"  # the shipped GGUF, or a path to a GGUF file / HF folder
+    base: str = base_model.DEFAULT_BASE  # a shipped base model's name, or a path to a GGUF file / HF folder
     seed: int = 0
     max_samples: int = 0  # 0: every sample of the dataset
     max_length: int = 512  # longer samples are skipped (counted), never truncated

@@ -47,18 +47,9 @@ log = logging.getLogger("tapa.sim")
 
 
 def object_info(obj: SceneObject) -> ObjectInfo:
-    return ObjectInfo(
-        object_id=obj.object_id,
-        object_type=obj.object_type,
-        position=obj.position,
-        size=obj.size,
-        pickupable=obj.pickupable,
-        openable=obj.openable,
-        toggleable=obj.toggleable,
-        sliceable=obj.sliceable,
-        receptacle=obj.receptacle,
-        parents=list(obj.parents),
-    )
+    # ObjectInfo's fields are the scene object's of the same names (parents as a list).
+    shared = {name: getattr(obj, name) for name in ObjectInfo.__struct_fields__ if name != "parents"}
+    return ObjectInfo(**shared, parents=list(obj.parents))
 
 
 class SimHandlers:

@@ -23,7 +23,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 
 import numpy as np
 
@@ -80,15 +80,7 @@ class NoiseModel:
 
     @classmethod
     def from_config(cls, c: DetectorConfig) -> NoiseModel:
-        return cls(
-            miss_floor=c.miss_floor,
-            miss_small=c.miss_small,
-            small_area=c.small_area,
-            miss_occluded=c.miss_occluded,
-            fp_rate=c.fp_rate,
-            label_noise=c.label_noise,
-            score_noise=c.score_noise,
-        )
+        return cls(**{f.name: getattr(c, f.name) for f in fields(cls)})  # the config's fields of the same names
 
     @property
     def exact(self) -> bool:

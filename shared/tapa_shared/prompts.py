@@ -29,6 +29,15 @@ RULES = (
 )
 
 
+# The goals mode's prompt (the planner's PlanOptions.mode = "goals"): the same layout, asking for the
+# instruction's goal (tapa_shared.goals) over the listed types instead of its steps.
+GOAL_RULES = (
+    "The response is the goal of the instruction for a household robot, one condition per line over "
+    "objects from the input: placed(Object, Receptacle), on(Object), off(Object), open(Object), "
+    "closed(Object), sliced(Object), filled(Object), delivered(Object); then 'Done'."
+)
+
+
 def one_line(text: str) -> str:
     """An instruction as one line: the prompt's structure is line based."""
     return " ".join(text.split())
@@ -43,3 +52,10 @@ def prompt_segments(instruction: str, objects: Sequence[str]) -> tuple[str, str]
 def plan_prompt(instruction: str, objects: Sequence[str]) -> str:
     """The whole prompt as one string; the response follows directly."""
     return "".join(prompt_segments(instruction, objects))
+
+
+def goal_prompt_segments(instruction: str, objects: Sequence[str]) -> tuple[str, str]:
+    """``prompt_segments`` for the goals mode: the goal rules, and the list by type name as a goal names them."""
+    listed = ", ".join(dict.fromkeys(objects))
+    request = f"### Instruction:\n{one_line(instruction)}\n\n### Input:\n{listed}\n\n### Response:\n"
+    return ALPACA_HEADER + GOAL_RULES + "\n\n", request

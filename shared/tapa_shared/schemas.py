@@ -318,6 +318,11 @@ class ExploreReply(Message):
 # --- planner ---------------------------------------------------------------------------
 
 
+# What the model writes: "steps" (the plan itself) or "goals" (the instruction's goal conditions,
+# tapa_shared.goals, which tapa_shared.symbolic turns into the steps).
+PlanMode = Literal["steps", "goals"]
+
+
 class PlanOptions(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
     seed: Seed = 0
     grammar: bool = True
@@ -330,6 +335,7 @@ class PlanOptions(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
     # Check each decoded step against the symbolic state of the list (tapa_shared.actions): a step
     # whose precondition fails is taken back and decoded again with that choice banned. Greedy only.
     verify: bool = True
+    mode: PlanMode = "steps"
 
 
 class PlanRequest(Message):
@@ -374,6 +380,8 @@ class PlanReply(Message):
     verified: bool = False
     resamples: int = 0  # steps taken back and decoded again
     rejected: list[str] = []  # lines whose step failed its check, each with the precondition that failed
+    # The goals mode: the goal the model wrote, one condition a line ("placed(Potato, Fridge)"); empty in steps mode.
+    goals: list[str] = []
 
 
 # --- gateway ---------------------------------------------------------------------------

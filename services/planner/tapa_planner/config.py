@@ -48,6 +48,8 @@ class PlannerConfig(ServiceConfig):
     # How many of the examples go into the prompt (0 = none). Unset: none when a LoRA adapter is applied
     # (a tuned model is trained without examples), else 2.
     few_shot: int | None = None
+    # The goals mode's few-shot examples (instruction, objects, goal): a TOML or JSON file; empty = the built-in ones.
+    goal_examples_path: str = ""
 
     # The list as the prompt shows it (tapa_planner.relevance): "given" keeps the request's order,
     # "relevance" puts what the instruction names or acts on first; max_listed > 0 shows only that many,

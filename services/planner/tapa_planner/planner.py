@@ -23,15 +23,18 @@ import msgspec
 from tapa_shared import cancel, needs
 from tapa_shared.actions import PlanChecker
 from tapa_shared.errors import ErrorCode, TapaError
-from tapa_shared.plans import DONE, natural_name, parse_plan
+from tapa_shared.goals import Goal, parse_goal
+from tapa_shared.plans import DONE, format_plan, natural_name, parse_plan
 from tapa_shared.prompts import one_line
 from tapa_shared.schemas import NeedInfo, PlanOptions, PlanReply, PlanRequest, PlanStep
+from tapa_shared.symbolic import plan_goal
 
 from .config import PlannerConfig
+from .goalgrammar import goal_grammar
 from .grammar import compile_grammar, plan_grammar
 from .greedy import GreedyDecoder, GreedyGrammar
 from .models import UNTUNED_FEW_SHOT, LoadedModel, load_model
-from .prompt import BUILTIN_EXAMPLES, PromptBuilder, Segment, load_examples
+from .prompt import BUILTIN_EXAMPLES, GOAL_EXAMPLES, PromptBuilder, Segment, goal_prompt, load_examples
 from .relevance import check_order, prompt_objects
 
 log = logging.getLogger("tapa.planner")
@@ -122,6 +125,12 @@ class Planner:
         self._lock = threading.Lock()
         self._grammar = functools.lru_cache(maxsize=cfg.grammar_cache)(self._build_grammar)
         self.prefix_tokens = self._tokens(self.prompt.build("", []).prefix)
+        # The goals mode: its own prompt (always few-shot: no model is tuned for goals yet) and grammar.
+        self.goal_examples = (
+            load_examples(cfg.goal_examples_path, goals=True) if cfg.goal_examples_path else GOAL_EXAMPLES
+        )
+        self._goal_grammar = functools.lru_cache(maxsize=cfg.grammar_cache)(self._build_goal_grammar)
+        self.goal_prefix_tokens = self._tokens(goal_prompt("", [], self.goal_examples).prefix)
 
     @property
     def model_id(self) -> str:
@@ -135,20 +144,22 @@ class Planner:
             tokens += self.llm.tokenize(text.encode("utf-8"), add_bos=first and n == 0, special=special)
         return tokens
 
-    def _restore_prefix(self) -> int:
-        """Leave exactly the constant prefix evaluated; return how many of its tokens were reused.
+    def _restore_prefix(self, prefix: list[int] | None = None) -> int:
+        """Leave exactly the constant prefix (the steps prompt's, or ``prefix``) evaluated; return how many
+        of its tokens were reused.
 
         The prefix is always evaluated alone and the request's part always as one batch after
         it: llama.cpp's numbers depend on how tokens are batched, so this keeps a plan the same
         whatever was asked before (same request and seed, same plan) and with the cache off.
         """
-        n = len(self.prefix_tokens)
+        prefix = self.prefix_tokens if prefix is None else prefix
+        n = len(prefix)
         llm = self.llm
-        if self.cfg.prefix_cache and llm.n_tokens >= n and llm.input_ids[:n].tolist() == self.prefix_tokens:
+        if self.cfg.prefix_cache and llm.n_tokens >= n and llm.input_ids[:n].tolist() == prefix:
             llm.n_tokens = n  # the next eval drops the KV cells after the prefix
             return n
         llm.reset()
-        llm.eval(self.prefix_tokens)
+        llm.eval(prefix)
         return 0
 
     def warm(self) -> float:
@@ -183,6 +194,8 @@ class Planner:
             if name.casefold() not in seen:
                 seen.add(name.casefold())
                 objects.append(obj)
+        if not objects and request.options.mode == "goals":
+            raise TapaError(ErrorCode.INVALID, "the object list is empty: the goals mode needs the room's objects")
         if not objects and request.options.grammar:
             raise TapaError(
                 ErrorCode.INVALID,
@@ -194,13 +207,17 @@ class Planner:
     def _build_grammar(self, names: tuple[str, ...], max_steps: int) -> llama_cpp.LlamaGrammar:
         return compile_grammar(self._vocab, plan_grammar(names, max_steps, self.cfg.max_words))
 
+    def _build_goal_grammar(self, objects: tuple[str, ...]) -> llama_cpp.LlamaGrammar:
+        return compile_grammar(self._vocab, goal_grammar(objects))
+
     # --- planning ----------------------------------------------------------------------
 
     def plan(self, request: PlanRequest, on_step: OnStep | None = None) -> PlanReply:
         """Plan ``request``; ``on_step`` sees every step as soon as its line is decoded.
 
         With ``options.needs`` (and a list), a task whose needed object is not in the list is
-        answered "cannot" without decoding; one done in part says what it does without.
+        answered "cannot" without decoding; one done in part says what it does without. With
+        ``options.mode == "goals"`` the model writes the goal and ``symbolic.plan_goal`` the steps.
         """
         started = time.perf_counter()
         checked = self._check(request)
@@ -209,7 +226,10 @@ class Planner:
         assessment = needs.assess(checked.instruction, checked.objects) if options.needs and checked.objects else None
         if assessment is not None and assessment.cannot:
             return self._cannot(checked, options, assessment, time.perf_counter() - started)
-        reply = self._decode(checked, options, tokens, started, on_step)
+        if options.mode == "goals":
+            reply = self._plan_goals(checked, request.objects, options, tokens, started, on_step)
+        else:
+            reply = self._decode(checked, options, tokens, started, on_step)
         if assessment is None:
             return reply
         return msgspec.structs.replace(
@@ -245,9 +265,12 @@ class Planner:
 
     def _prompt_tokens(self, checked: _Checked, options: PlanOptions) -> list[int]:
         """The whole prompt; ``invalid`` when it and ``max_tokens`` do not fit the context."""
-        tokens = self.prefix_tokens + self._tokens(
-            self.prompt.build(checked.instruction, self._shown(checked)).request, first=not self.prefix_tokens
-        )
+        if options.mode == "goals":
+            prefix = self.goal_prefix_tokens
+            request = goal_prompt(checked.instruction, checked.objects, self.goal_examples).request
+        else:
+            prefix, request = self.prefix_tokens, self.prompt.build(checked.instruction, self._shown(checked)).request
+        tokens = prefix + self._tokens(request, first=not prefix)
         n_ctx = self.llm.n_ctx()
         if len(tokens) + options.max_tokens > n_ctx:
             raise TapaError(
@@ -303,6 +326,66 @@ class Planner:
             verified=decoded.verified,
             resamples=decoded.resamples,
             rejected=decoded.rejected,
+        )
+
+    def _plan_goals(
+        self,
+        checked: _Checked,
+        listed: list[str],
+        options: PlanOptions,
+        tokens: list[int],
+        started: float,
+        on_step: OnStep | None,
+    ) -> PlanReply:
+        """The goals mode: the model writes the goal under the goal grammar, ``plan_goal`` the steps from it
+        and ``listed`` (the request's list: a type listed twice is two objects to plan for)."""
+        grammar_started = time.perf_counter()
+        grammar = self._goal_grammar(tuple(checked.objects))
+        grammar_s = time.perf_counter() - grammar_started
+        with self._lock:
+            decode_started = time.perf_counter()
+            cached = self._restore_prefix(self.goal_prefix_tokens)
+            written = _GoalText(self, options, started + self.cfg.request_timeout_s)
+            written.run(self._generate(tokens, options, grammar, verify=False))
+            decoded = time.perf_counter()
+        goal, why_not = written.goal(checked.objects)
+        plan = plan_goal(goal, listed, max_steps=options.max_steps) if goal is not None else None
+        cannot = why_not or (plan.cannot if plan is not None else "")
+        steps = [] if cannot or plan is None else list(plan.steps)
+        for step in steps:
+            if on_step is not None:
+                on_step(step)
+        finished = time.perf_counter()
+        first_token_at = written.first_token_at or decoded
+        timings = {
+            "grammar_s": grammar_s,
+            "prompt_s": first_token_at - decode_started,
+            "goal_s": decoded - started,
+            "search_s": finished - decoded,
+            "first_step_s": (finished - started) if steps else 0.0,
+            "total_s": finished - started,
+            "cached_tokens": float(cached),
+        }
+        log.info(
+            "planner: goal %s -> %s in %.2f s", "; ".join(map(str, goal or ())), cannot or f"{len(steps)} steps",
+            timings["total_s"],
+        )  # fmt: skip
+        return PlanReply(
+            instruction=checked.instruction,
+            objects=checked.objects,
+            steps=steps,
+            raw=cannot or format_plan(steps),
+            model=self.model_id,
+            seed=options.seed,
+            grammar=True,
+            grounded=True,
+            prompt_tokens=len(tokens),
+            completion_tokens=written.completion_tokens,
+            timings=timings,
+            finish_reason="cannot" if cannot else "done",
+            cannot=cannot,
+            verified=bool(steps),  # plan_goal checks every step it writes, leniently and under the reach rule
+            goals=[str(c) for c in goal or ()],
         )
 
     def greedy(self, options: PlanOptions) -> bool:
@@ -545,3 +628,53 @@ class _Decoding:
 
 
 _REWOUND = "rewound"  # _take_line: not a reason to stop; the line is decoded again
+
+
+class _GoalText:
+    """The goal text the model writes (goals mode): token by token until ``Done``, the end token,
+    ``max_tokens``, a cancel or the deadline; then read as a goal over the listed objects."""
+
+    def __init__(self, planner: Planner, options: PlanOptions, deadline: float):
+        self.planner = planner
+        self.options = options
+        self.deadline = deadline
+        self.text = b""
+        self.done = False
+        self.completion_tokens = 0
+        self.first_token_at = 0.0
+
+    def run(self, generator: Iterator[int]) -> None:
+        llm, vocab = self.planner.llm, self.planner._vocab
+        try:
+            for token in generator:
+                if self.completion_tokens == 0:
+                    self.first_token_at = time.perf_counter()
+                if llama_cpp.llama_vocab_is_eog(vocab, token):
+                    break
+                self.completion_tokens += 1
+                self.text += llm.detokenize([token])
+                # The grammar allows nothing after Done but the end token: no need to wait for it.
+                if self.text == DONE_BYTES or self.text.endswith(b"\n" + DONE_BYTES):
+                    self.done = True
+                    break
+                if self.completion_tokens >= self.options.max_tokens:
+                    break
+                cancel.check()
+                if time.perf_counter() > self.deadline:
+                    raise TapaError(
+                        ErrorCode.TIMEOUT,
+                        f"writing the goal took longer than {self.planner.cfg.request_timeout_s:g} s "
+                        "(request_timeout_s)",
+                    )
+        finally:
+            generator.close()  # type: ignore[attr-defined]
+
+    def goal(self, objects: list[str]) -> tuple[Goal | None, str]:
+        """(the goal written, ""), or (None, the "cannot" answer saying why there is none)."""
+        lines = self.text.decode("utf-8", "replace").split("\n")
+        if not self.done:
+            lines = lines[:-1]  # an unfinished line is an unfinished condition
+        try:
+            return parse_goal("\n".join(lines), objects), ""
+        except TapaError as exc:
+            return None, f"cannot: the model wrote no usable goal ({exc.message})"

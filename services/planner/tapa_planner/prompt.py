@@ -22,8 +22,9 @@ from pathlib import Path
 from llama_cpp.llama_chat_format import Jinja2ChatFormatter
 
 from tapa_shared.errors import ErrorCode, TapaError
+from tapa_shared.goals import format_goal, parse_goal
 from tapa_shared.plans import parse_plan, render_objects
-from tapa_shared.prompts import RULES, one_line, prompt_segments
+from tapa_shared.prompts import RULES, goal_prompt_segments, one_line, prompt_segments
 
 Segment = tuple[str, bool]  # (text, may contain control tokens)
 
@@ -41,7 +42,7 @@ STYLES = ("alpaca", "chat")
 class Example:
     instruction: str
     objects: tuple[str, ...]  # scene types, rendered with natural_name like a request's
-    plan: str  # the response in the plan format, ending with Done
+    plan: str  # the response: in the plan format (or a goal, in the goals mode's examples), ending with Done
 
 
 def _example(item: object, where: str) -> Example:
@@ -62,8 +63,25 @@ def _example(item: object, where: str) -> Example:
     return Example(one_line(instruction), tuple(objects), plan.strip())
 
 
-def load_examples(path: str | Path) -> tuple[Example, ...]:
-    """Few-shot examples from TOML (``[[example]]`` tables) or JSON (a list, or ``{"example": [...]}``)."""
+def _goal_example(item: object, where: str) -> Example:
+    """A goals-mode example: ``goal`` instead of ``plan``, checked by ``parse_goal`` against its objects."""
+    if not isinstance(item, dict) or set(item) != {"instruction", "objects", "goal"}:
+        raise TapaError(ErrorCode.INVALID, f"{where}: a goal example needs exactly instruction, objects and goal")
+    instruction, objects, goal = item["instruction"], item["objects"], item["goal"]
+    if not isinstance(instruction, str) or not isinstance(goal, str) or not isinstance(objects, list):
+        raise TapaError(ErrorCode.INVALID, f"{where}: instruction and goal are strings, objects a list of strings")
+    if not instruction.strip() or not objects or not all(isinstance(o, str) and o.strip() for o in objects):
+        raise TapaError(ErrorCode.INVALID, f"{where}: instruction and objects must not be empty")
+    try:
+        parsed = parse_goal(goal, objects)
+    except TapaError as exc:
+        raise TapaError(ErrorCode.INVALID, f"{where}: {exc.message}") from None
+    return Example(one_line(instruction), tuple(objects), format_goal(parsed))
+
+
+def load_examples(path: str | Path, goals: bool = False) -> tuple[Example, ...]:
+    """Few-shot examples from TOML (``[[example]]`` tables) or JSON (a list, or ``{"example": [...]}``);
+    ``goals``: each with a ``goal`` (the goals mode's examples) instead of a ``plan``."""
     p = Path(path).expanduser()
     try:
         text = p.read_text()
@@ -73,11 +91,25 @@ def load_examples(path: str | Path) -> tuple[Example, ...]:
     items = data.get("example") if isinstance(data, dict) else data
     if not isinstance(items, list):
         raise TapaError(ErrorCode.INVALID, f"few-shot examples {p}: expected a list of examples under 'example'")
-    return tuple(_example(item, f"{p} example {n + 1}") for n, item in enumerate(items))
+    read = _goal_example if goals else _example
+    return tuple(read(item, f"{p} example {n + 1}") for n, item in enumerate(items))
+
+
+def _builtin(name: str) -> Path:
+    return Path(str(resources.files("tapa_planner").joinpath(name)))
 
 
 # Checked like a user's file, so the built-in examples cannot drift from what a file may say.
-BUILTIN_EXAMPLES = load_examples(Path(str(resources.files("tapa_planner").joinpath("examples.toml"))))
+BUILTIN_EXAMPLES = load_examples(_builtin("examples.toml"))
+GOAL_EXAMPLES = load_examples(_builtin("goal_examples.toml"), goals=True)
+
+
+def goal_prompt(instruction: str, objects: list[str], examples: tuple[Example, ...]) -> Prompt:
+    """The goals mode's prompt (always the Alpaca layout): goal rules, ``examples`` as earlier blocks, the request."""
+    prefix, request = goal_prompt_segments(instruction, objects)
+    for ex in examples:
+        prefix += goal_prompt_segments(ex.instruction, ex.objects)[1] + ex.plan + "\n\n"
+    return Prompt([(prefix, False)], [(request, False)])
 
 
 _SENTINEL = re.compile("\x1e(\\d+)\x1f")

@@ -60,6 +60,7 @@ class Preset:
     grammar: bool = True
     search: bool = True  # explore:*: look for each task's needs
     needs: bool = True  # the planner answers "cannot" when a need is not in the list
+    mode: str = "steps"  # PlanOptions.mode: the model writes the steps, or the goal (bus)
 
 
 # The paper's comparisons on this system (Table 1 rows and the Table 2 image-collection strategies).
@@ -76,8 +77,10 @@ PRESETS: dict[str, Preset] = {
     "blockwise-plain": Preset("explore:blockwise:grid=0.75,rotation=60", "bus", search=False, needs=False),
     "openai": Preset("truth", "openai", grammar=False),  # the GPT-3.5 row: needs --openai-url/--openai-model
     "reference": Preset("truth", "reference", grammar=False),  # the oracle: the stored reference plans
+    "truth-goals": Preset("truth", "bus", mode="goals"),  # the model writes the goal, the symbolic planner the steps
+    "gold-goals": Preset("truth", "gold-goals"),  # the goals mode's ceiling: each task's own goal, planned
 }
-DEFAULT_COMPARE = [n for n in PRESETS if n not in ("openai", "reference")]
+DEFAULT_COMPARE = [n for n in PRESETS if n not in ("openai", "reference", "truth-goals", "gold-goals")]
 
 
 class _DefaultToRun(click.Group):
@@ -120,12 +123,21 @@ def _load(tasks_path: str, strict: bool, limit: int | None) -> tuple[list[Task],
 
 
 def _planner(
-    kind: str, remote: Remote, cfg: EvalConfig, grammar: bool, seed: int, tasks_path: str, needs: bool = True
+    kind: str,
+    remote: Remote,
+    cfg: EvalConfig,
+    grammar: bool,
+    seed: int,
+    tasks_path: str,
+    needs: bool = True,
+    mode: str = "steps",
 ) -> Planner:
-    from .planners import BusPlanner, FilePlanner, OpenAIPlanner
+    from .planners import BusPlanner, FilePlanner, GoldGoalsPlanner, OpenAIPlanner
 
     if kind == "bus":
-        return BusPlanner(remote, PlanOptions(seed=seed, grammar=grammar, needs=needs))
+        return BusPlanner(remote, PlanOptions(seed=seed, grammar=grammar, needs=needs, mode=mode))
+    if kind == "gold-goals":
+        return GoldGoalsPlanner()
     if kind == "reference":
         return FilePlanner(reference_path(tasks_path), "reference plans")
     if kind.startswith("file:"):
@@ -134,7 +146,7 @@ def _planner(
         if not cfg.openai_url or not cfg.openai_model:
             raise click.UsageError("--planner openai needs --openai-url and --openai-model (or [eval] in --config)")
         return OpenAIPlanner(cfg.openai_url, cfg.openai_model, cfg.openai_api, seed, max_tokens=cfg.max_tokens)
-    raise click.UsageError(f"--planner {kind!r}: use bus, openai, reference or file:PATH")
+    raise click.UsageError(f"--planner {kind!r}: use bus, openai, reference, gold-goals or file:PATH")
 
 
 def _source(objects: str, seed: int, search: bool = True) -> ObjectSource:
@@ -256,9 +268,17 @@ def main() -> None:
     "planner_kind",
     default="bus",
     show_default=True,
-    help="bus (tapa/planner/plan) | openai | reference (the tasks' reference plans) | file:PATH (JSONL {id, plan}).",
+    help="bus (tapa/planner/plan) | openai | reference (the tasks' reference plans) | gold-goals (each task's own "
+    "goal, planned symbolically: the goals mode's ceiling) | file:PATH (JSONL {id, plan}).",
 )
 @click.option("--grammar/--no-grammar", default=True, show_default=True, help="Grammar-constrained decoding (bus).")
+@click.option(
+    "--mode",
+    type=click.Choice(["steps", "goals"]),
+    default="steps",
+    show_default=True,
+    help="What the planner's model writes (bus): the steps, or the goal that the symbolic planner plans.",
+)
 @click.option(
     "--search/--no-search",
     default=True,
@@ -276,8 +296,8 @@ def main() -> None:
 @click.option("--json", "as_json", is_flag=True, help="Print the results as one JSON object on stdout.")
 @_common
 def run_cmd(
-    tasks_path, objects, planner_kind, grammar, search, needs, label, out, as_json, reach, config_path, seed, strict,
-    limit, jobs, openai_url, openai_model, openai_api, verbose,
+    tasks_path, objects, planner_kind, grammar, mode, search, needs, label, out, as_json, reach, config_path, seed,
+    strict, limit, jobs, openai_url, openai_model, openai_api, verbose,
 ) -> None:  # fmt: skip
     """Run one configuration: plan every task, judge it, summarise (Table 1 layout)."""
     from . import report
@@ -289,10 +309,11 @@ def run_cmd(
     if not label:
         off = [name for name, on in (("grammar", grammar), ("needs", needs)) if not on and planner_kind == "bus"]
         off += ["search"] if source.kind == "explore" and not search else []
-        label = f"{planner_kind}{''.join(f' no-{name}' for name in off)} / {objects}"
+        goals = " goals" if mode == "goals" and planner_kind == "bus" else ""
+        label = f"{planner_kind}{goals}{''.join(f' no-{name}' for name in off)} / {objects}"
     try:
         with Remote(bus_cfg, cfg.explore_timeout_s, cfg.plan_timeout_s) as remote:
-            planner = _planner(planner_kind, remote, cfg, grammar, seed, tasks_path, needs)
+            planner = _planner(planner_kind, remote, cfg, grammar, seed, tasks_path, needs, mode)
             ready, scene_problems = prepare(tasks, remote)
             _report_problems(scene_problems, tasks_path, strict)
             res = _run_one(
@@ -356,7 +377,9 @@ def compare_cmd(
             _report_problems(scene_problems, tasks_path, strict)
             for name in names:
                 preset = PRESETS[name]
-                planner = _planner(preset.planner, remote, cfg, preset.grammar, seed, tasks_path, preset.needs)
+                planner = _planner(
+                    preset.planner, remote, cfg, preset.grammar, seed, tasks_path, preset.needs, preset.mode
+                )
                 source = _source(preset.objects, seed, preset.search)
                 res = _run_one(
                     name, ready, problems + scene_problems, source, planner, remote, tasks_path, seed, cfg.jobs, reach

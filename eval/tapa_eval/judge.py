@@ -76,6 +76,12 @@ class Verdict(msgspec.Struct, kw_only=True):
     reach_executable: bool = False
     reach_goals_met: int = 0
     reach_success: bool = False
+    # A planner that writes goals (the goals mode, gold goals): the goal it planned for, one condition a
+    # line, and how it matches the task's (tapa_eval.goalmetrics); None for a planner that writes steps.
+    predicted_goals: list[str] | None = None
+    goal_precision: float | None = None
+    goal_recall: float | None = None
+    goal_f1: float | None = None
 
 
 def _parse_text(text: str, scene_types: Sequence[str]) -> tuple[list[PlanStep], list[str]]:

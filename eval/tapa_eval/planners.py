@@ -19,7 +19,9 @@ from tapa_shared.errors import ErrorCode, TapaError
 from tapa_shared.plans import format_plan
 from tapa_shared.prompts import prompt_segments
 from tapa_shared.schemas import PlanOptions, PlanStep
+from tapa_shared.symbolic import plan_goal
 
+from .goalmetrics import task_goal
 from .remote import Remote
 from .tasks import Task, read_references
 
@@ -30,6 +32,7 @@ class PlanResult:
     model: str = ""
     seconds: float = 0.0
     completion_tokens: int = 0
+    goals: list[str] | None = None  # the goal planned for, one condition a line; None: the planner writes steps
 
 
 class Planner(Protocol):
@@ -44,13 +47,31 @@ class BusPlanner:
     def __init__(self, remote: Remote, options: PlanOptions):
         self.remote = remote
         self.options = options
-        self.label = f"planner ({'grammar' if options.grammar else 'no grammar'})"
+        how = "goals" if options.mode == "goals" else "grammar" if options.grammar else "no grammar"
+        self.label = f"planner ({how})"
 
     def plan(self, task: Task, objects: list[str]) -> PlanResult:
         started = time.perf_counter()
         reply = self.remote.plan(task.instruction, objects, self.options)
         text = reply.raw if reply.raw.strip() else format_plan(reply.steps)
-        return PlanResult(text, reply.model, time.perf_counter() - started, reply.completion_tokens)
+        goals = reply.goals if self.options.mode == "goals" else None
+        return PlanResult(text, reply.model, time.perf_counter() - started, reply.completion_tokens, goals)
+
+
+class GoldGoalsPlanner:
+    """The ceiling of the goals mode: each task planned from its own gold goal by ``symbolic.plan_goal``,
+    from the list shown alone (what a model that writes every goal right would get)."""
+
+    label = "gold goals (symbolic)"
+
+    def plan(self, task: Task, objects: list[str]) -> PlanResult:
+        started = time.perf_counter()
+        goal = task_goal(task)
+        if not goal.conditions:  # an infeasible task's file carries no goal to plan for
+            return PlanResult("cannot: the task has no gold goal", "gold goals", goals=[])
+        plan = plan_goal(goal, objects)
+        text = plan.cannot or format_plan(plan.steps)
+        return PlanResult(text, "gold goals", time.perf_counter() - started, goals=[str(c) for c in goal])
 
 
 class FilePlanner:

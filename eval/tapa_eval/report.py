@@ -79,8 +79,20 @@ def _failure_rows(res: Results) -> list[list[str]]:
         row("mean plan length", lambda b: f"{b.mean_plan_length:.2f}"),
         row("'cannot' although feasible %", lambda b: _pct(b.cannot_rate)),
         row("needed objects all listed %", lambda b: "–" if b.needed_recall is None else _pct(b.needed_recall)),
+        *_goal_rows(res, row),
         row("tasks", lambda b: str(b.n_tasks)),
     ]
+
+
+def _goal_rows(res: Results, row) -> list[list[str]]:
+    """Goal precision, recall and F1 (a planner that writes goals only)."""
+    if res.summary.goal_f1 is None:
+        return []
+
+    def score(metric: str):
+        return lambda b: "–" if getattr(b, metric) is None else f"{getattr(b, metric):.3f}"
+
+    return [row(f"goal {name}", score(f"goal_{name}")) for name in ("precision", "recall", "f1")]
 
 
 def _infeasible_line(s) -> list[str]:

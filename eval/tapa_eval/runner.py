@@ -23,8 +23,10 @@ import msgspec
 
 from tapa_shared.actions import FLOOR, World
 from tapa_shared.errors import ErrorCode, TapaError
+from tapa_shared.goals import Goal, parse_goal
 from tapa_shared.schemas import ExploreParams, PlanStep, SearchOptions, TruthReply
 
+from . import goalmetrics
 from .judge import Verdict, judge
 from .remote import Remote
 from .tasks import Problem, Task, check_in_scene
@@ -128,6 +130,11 @@ class RoomSummary(msgspec.Struct, kw_only=True):
     reach_success_rate: float = 0.0
     reach_executable_rate: float = 0.0
     reach_counterfactual_rate: float = 0.0
+    # Mean over the tasks of how the planner's goal matches the task's (tapa_eval.goalmetrics); None
+    # when the planner writes no goals (steps mode).
+    goal_precision: float | None = None
+    goal_recall: float | None = None
+    goal_f1: float | None = None
 
 
 class Summary(RoomSummary, kw_only=True):
@@ -170,6 +177,24 @@ def _share(flags: Sequence[bool]) -> float:
     return round(sum(flags) / len(flags), 6) if flags else 0.0
 
 
+def _mean(values: Sequence[float | None]) -> float | None:
+    known = [v for v in values if v is not None]
+    return round(statistics.fmean(known), 6) if known else None
+
+
+def score_goals(verdict: Verdict, task: Task, predicted: list[str]) -> None:
+    """Record the goal a planner planned for in ``verdict``, scored against the task's own."""
+    try:
+        goal = parse_goal("\n".join(predicted)) if predicted else Goal(())
+    except TapaError:
+        goal = Goal(())  # a goal that does not read counts as none
+    gold = goalmetrics.task_goal(task)
+    verdict.predicted_goals = list(predicted)
+    verdict.goal_precision = round(goalmetrics.precision(goal, gold), 6)
+    verdict.goal_recall = round(goalmetrics.recall(goal, gold), 6)
+    verdict.goal_f1 = round(goalmetrics.f1(goal, gold), 6)
+
+
 def _room_summary(verdicts: Sequence[Verdict]) -> RoomSummary:
     goals_total = sum(v.goals_total for v in verdicts)
     known = [v.needed_in_list for v in verdicts if v.needed_in_list is not None]
@@ -188,6 +213,9 @@ def _room_summary(verdicts: Sequence[Verdict]) -> RoomSummary:
         reach_success_rate=_share([v.reach_success for v in verdicts]),
         reach_executable_rate=_share([v.reach_executable for v in verdicts]),
         reach_counterfactual_rate=_share([bool(v.reach_counterfactual) for v in verdicts]),
+        goal_precision=_mean([v.goal_precision for v in verdicts]),
+        goal_recall=_mean([v.goal_recall for v in verdicts]),
+        goal_f1=_mean([v.goal_f1 for v in verdicts]),
     )
 
 
@@ -268,6 +296,7 @@ def run(
         t0 = time.perf_counter()
         error = ""
         plan: str | list[PlanStep] = ""
+        goals: list[str] | None = None
         t1 = plan_seconds = 0.0
         try:
             objects, n_images = object_list(source, remote, truth, task.instruction)
@@ -275,13 +304,15 @@ def run(
                 images[task.id if source.search else truth.scene] = n_images
             t1 = time.perf_counter()
             result = planner.plan(task, objects)
-            plan, plan_seconds = result.plan, result.seconds or (time.perf_counter() - t1)
+            plan, plan_seconds, goals = result.plan, result.seconds or (time.perf_counter() - t1), result.goals
         except TapaError as exc:
             if exc.code in FATAL_CODES:
                 raise
             error = f"{exc.code}: {exc.message}"
         t2 = time.perf_counter()
         verdict = judge(task, plan, truth.objects, truth.room, error)
+        if goals is not None:
+            score_goals(verdict, task, goals)
         if source.kind != "none" and not error and not task.infeasible:
             shown = set(objects)
             verdict.needed_in_list = all(shown & set(types) for types in task.types())

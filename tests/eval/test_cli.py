@@ -64,6 +64,25 @@ def test_run_json_has_the_stable_fields(sim, router_endpoint, mixed_plans):
     assert summary["hallucination_rate"] > 0 and summary["counterfactual_rate"] > 0
     fields = {"id", "steps", "hallucinated", "counterfactual", "executable", "goals_met", "goals_total", "success"}
     assert fields <= set(res["tasks"][0])
+    assert summary["goal_f1"] is None and res["tasks"][0]["predicted_goals"] is None  # plans, not goals
+
+
+def test_gold_goals_planner_is_the_ceiling_with_goal_f1_one(sim, router_endpoint, tmp_path):
+    # Feasible tasks whose goal does not ask for all of several instances (a list names each type once).
+    lines = [line for line in VALIDATION.read_text().splitlines() if '"goal": []' not in line]
+    lines = [line for line in lines if not any(f'"{i}"' in line for i in ("bed-321-03", "bed-325-01"))][:6]
+    tasks = tmp_path / "six.jsonl"
+    tasks.write_text("\n".join(lines) + "\n")
+    args = ["run", "--tasks", str(tasks), "--planner", "gold-goals", "--json", "--out", str(tmp_path)]
+    out = cli(router_endpoint, *args)
+    assert out.returncode == 0, out.stderr
+    res = json.loads(out.stdout)
+    summary = res["summary"]
+    assert summary["n_tasks"] == 6 and summary["success_rate"] == 1.0 and summary["reach_success_rate"] == 1.0
+    assert summary["goal_precision"] == summary["goal_recall"] == summary["goal_f1"] == 1.0
+    assert all(t["predicted_goals"] and t["goal_f1"] == 1.0 for t in res["tasks"])
+    report = (tmp_path / "report.md").read_text()
+    assert "| goal f1 |" in report and "gold goals (symbolic)" in res["run"]["planner"]
 
 
 def test_seeded_report_reproduces_byte_for_byte(sim, router_endpoint, mixed_plans, tmp_path):

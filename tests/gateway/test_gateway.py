@@ -109,6 +109,19 @@ def test_tapa_plan_command_gets_a_plan_through_the_gateway(stack):
     assert reply["objects"] == LIVING and reply["plan"]["steps"]
 
 
+def test_tapa_plan_mode_goals_reaches_the_planner_through_the_gateway(stack):
+    objects = ",".join(LIVING)
+    out = subprocess.run(
+        [str(VENV_BIN / "tapa"), "plan", "Put the remote control on the sofa", "--objects", objects, "--mode", "goals"],
+        env=stack.env,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.startswith(f"Objects ({len(LIVING)})") and "\nGoal: " in out.stdout
+
+
 def test_scene_objects_key_is_not_found_before_exploring(client):
     with pytest.raises(TapaError) as info:
         bus.request(

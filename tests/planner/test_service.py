@@ -44,6 +44,13 @@ def test_plan_streams_steps_then_the_reply(service, session) -> None:
     assert all(t in LIVING_ROOM or t == "person" for s in reply.steps for t in s.targets)
 
 
+def test_goals_mode_reaches_the_planner_over_the_bus_and_streams_its_steps(service, session) -> None:
+    ask = request("Put the remote control on the sofa.", mode="goals", max_tokens=48)
+    *progress, reply = list(bus.request_stream(session, PLAN, ask, PlanStream, TIMEOUT))
+    assert isinstance(reply, PlanReply) and reply.goals
+    assert [PlanStep(**p.data["step"]) for p in progress] == reply.steps
+
+
 def test_bad_request_gets_an_error_reply_and_the_service_goes_on(service, session) -> None:
     with pytest.raises(TapaError) as err:
         bus.request(session, PLAN, request("   "), PlanReply, TIMEOUT)

@@ -481,6 +481,13 @@ def login_list(as_json: bool) -> None:
 @explore_options
 @click.option("--refresh", is_flag=True, help="Explore again even if the scene has a stored object list.")
 @click.option("--grammar/--no-grammar", default=True, show_default=True, help="Grounded decoding.")
+@click.option(
+    "--mode",
+    type=click.Choice(["steps", "goals"]),
+    default="steps",
+    show_default=True,
+    help="What the model writes: the steps, or the goal (the symbolic planner then writes the steps).",
+)
 @_reply_options(keys.GATEWAY_PLAN, "the structured reply (with its steps)")
 @click.pass_context
 def plan(
@@ -491,6 +498,7 @@ def plan(
     strategy: str,
     refresh: bool,
     grammar: bool,
+    mode: str,
     seed: int,
     timeout: float,
     as_json: bool,
@@ -507,7 +515,7 @@ def plan(
             objects=object_list,
             strategy=strategy,
             params=explore_params(exploration, seed),
-            options=PlanOptions(seed=seed, grammar=grammar),
+            options=PlanOptions(seed=seed, grammar=grammar, mode=mode),
             refresh=refresh,
         )
     except (TypeError, msgspec.ValidationError) as exc:
@@ -517,6 +525,8 @@ def plan(
         click.echo(_dump(reply))
         return
     click.echo(f"Objects ({len(reply.objects)}): {', '.join(reply.objects)}")
+    if reply.plan.goals:
+        click.echo(f"Goal: {'; '.join(reply.plan.goals)}")
     click.echo(f"Plan for: {instruction}")
     click.echo(plans.format_answer(reply.plan))
     click.echo(

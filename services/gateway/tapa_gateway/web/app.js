@@ -114,6 +114,7 @@ function renderPlan(reply) {
   }
   if (reply.plan.missing.length) notes.push(`not found: ${reply.plan.missing.join(", ")}`);
   if (reply.plan.skipped.length) notes.push(`done without: ${reply.plan.skipped.join(", ")}`);
+  if (reply.plan.goals.length) notes.push(`goal: ${reply.plan.goals.join("; ")}`);
   needs.textContent = notes.join(" · ");
   needs.hidden = !notes.length;
   $("plan-meta").textContent = `${reply.plan.model} · seed ${reply.plan.seed} · grammar ${reply.plan.grammar ? "on" : "off"}`
@@ -179,7 +180,7 @@ async function submit(event) {
   const scene = $("scene").value;
   const body = {
     instruction: $("instruction").value, scene, strategy: $("strategy").value,
-    options: { grammar: $("grammar").checked },
+    options: { grammar: $("grammar").checked, mode: $("mode").value },
   };
   try {
     const accepted = await api("/v1/plans?wait=false", {

@@ -1,0 +1,70 @@
+"""The planner's goals mode with the real shipped model: the model writes the goal under the goal grammar,
+the symbolic planner the steps; the steps run in the real scene; an unreachable goal is a "cannot"."""
+
+from __future__ import annotations
+
+import pytest
+from plannertest import LIVING_ROOM, request
+
+from tapa_eval.judge import judge
+from tapa_eval.tasks import load_tasks
+from tapa_planner.planner import Planner
+from tapa_shared import codec
+from tapa_shared.errors import ErrorCode, TapaError
+from tapa_shared.goals import parse_goal
+from tapa_shared.plans import format_plan
+from tapa_shared.schemas import PlanRequest
+from tapa_sim.metadata import catalog
+from tapa_sim.service import object_info
+from tapatest import ROOT
+
+GOALS = {"mode": "goals", "max_tokens": 48}
+
+
+def test_mode_is_steps_by_default_and_anything_else_is_invalid() -> None:
+    assert PlanRequest(instruction="x", objects=["Mug"]).options.mode == "steps"
+    body = b'{"v": 1, "instruction": "x", "objects": ["Mug"], "options": {"mode": "plan"}}'
+    with pytest.raises(TapaError) as err:
+        codec.decode(body, PlanRequest, "json")
+    assert err.value.code == ErrorCode.INVALID and "options.mode" in err.value.message
+
+
+@pytest.mark.parametrize("task_id", ["kit-21-04", "liv-221-01"])
+def test_goals_parse_and_the_steps_run_in_the_real_scene(planner: Planner, task_id: str) -> None:
+    task = {t.id: t for t in load_tasks(ROOT / "eval" / "tasks" / "validation.jsonl")[0]}[task_id]
+    scene = catalog().require(task.scene)
+    objects = [object_info(o) for o in scene.objects]
+    listed = sorted({o.object_type for o in objects} - {"Floor"})
+    seen = []
+    reply = planner.plan(request(task.instruction, listed, **GOALS), seen.append)
+    assert reply.goals and parse_goal("\n".join(reply.goals), listed)  # over listed objects, type-correct
+    if reply.cannot:  # the model's goal may be one the list cannot reach: then no steps, and why
+        assert not reply.steps and reply.finish_reason == "cannot"
+        return
+    assert reply.steps and seen == reply.steps and reply.raw == format_plan(reply.steps) and reply.verified
+    verdict = judge(task, reply.steps, objects, scene.room)
+    assert verdict.executable and verdict.reach_executable, verdict.counterfactual or verdict.reach_counterfactual
+
+
+def test_same_request_same_goal_and_steps_mode_after_it_is_unchanged(planner: Planner) -> None:
+    steps_before = planner.plan(request("Turn on the TV."))
+    first = planner.plan(request("Put the remote control on the sofa.", **GOALS))
+    again = planner.plan(request("Put the remote control on the sofa.", **GOALS))
+    assert first.goals == again.goals and first.steps == again.steps
+    steps_after = planner.plan(request("Turn on the TV."))
+    assert steps_after.steps == steps_before.steps and not steps_after.goals
+
+
+def test_an_unreachable_goal_is_a_cannot_naming_the_condition(planner: Planner) -> None:
+    # A house plant is the only thing a goal can name here, and nothing listed gives water.
+    reply = planner.plan(request("Water the plant.", ["HousePlant", "Sofa"], needs=False, **GOALS))
+    assert reply.goals == ["filled(HousePlant)"]
+    assert reply.finish_reason == "cannot" and not reply.steps
+    assert reply.cannot.startswith("cannot: filled(HousePlant): ")
+
+
+def test_the_goals_mode_needs_an_object_list(planner: Planner) -> None:
+    with pytest.raises(TapaError) as err:
+        planner.plan(request("Turn on the TV.", [], **GOALS))
+    assert err.value.code == ErrorCode.INVALID and "goals mode" in err.value.message
+    assert planner.plan(request("Turn on the TV.", LIVING_ROOM, **GOALS)).goals  # still serving

@@ -23,7 +23,7 @@ from tqdm import tqdm
 
 from tapa_shared.acl import local_credentials
 from tapa_shared.bus import setup_logging
-from tapa_shared.cli import fail, load_config
+from tapa_shared.cli import fail, load_config, mode_option
 from tapa_shared.config import BusConfig
 from tapa_shared.errors import TapaError
 from tapa_shared.schemas import PlanOptions, SearchOptions
@@ -272,13 +272,7 @@ def main() -> None:
     "goal, planned symbolically: the goals mode's ceiling) | file:PATH (JSONL {id, plan}).",
 )
 @click.option("--grammar/--no-grammar", default=True, show_default=True, help="Grammar-constrained decoding (bus).")
-@click.option(
-    "--mode",
-    type=click.Choice(["steps", "goals"]),
-    default="steps",
-    show_default=True,
-    help="What the planner's model writes (bus): the steps, or the goal that the symbolic planner plans.",
-)
+@mode_option
 @click.option(
     "--search/--no-search",
     default=True,

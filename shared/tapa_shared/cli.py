@@ -22,6 +22,7 @@ import click
 from .bus import Service, setup_logging
 from .config import BusConfig, ConfigError, load
 from .errors import TapaError
+from .schemas import PlanMode
 
 T = TypeVar("T")
 C = TypeVar("C")
@@ -89,6 +90,18 @@ def run(
 
 
 # --- exploration options, for every command that explores -------------------------------
+
+
+def mode_option(f: Callable) -> Callable:
+    """``--mode steps|goals``: ``PlanOptions.mode`` (what the planner's model writes)."""
+    return click.option(
+        "--mode",
+        type=click.Choice(typing.get_args(PlanMode)),
+        default="steps",
+        show_default=True,
+        help="What the planner's model writes: the steps, or the goal (the symbolic planner then writes the steps).",
+    )(f)
+
 
 _EXPLORE_HELP = {
     "grid": "Grid size G in metres.",

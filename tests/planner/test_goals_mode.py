@@ -9,6 +9,7 @@ from plannertest import LIVING_ROOM, request
 from tapa_eval.judge import judge
 from tapa_eval.tasks import load_tasks
 from tapa_planner.planner import Planner
+from tapa_planner.prompt import GOAL_EXAMPLES, load_examples
 from tapa_shared import codec
 from tapa_shared.errors import ErrorCode, TapaError
 from tapa_shared.goals import parse_goal
@@ -68,3 +69,20 @@ def test_the_goals_mode_needs_an_object_list(planner: Planner) -> None:
         planner.plan(request("Turn on the TV.", [], **GOALS))
     assert err.value.code == ErrorCode.INVALID and "goals mode" in err.value.message
     assert planner.plan(request("Turn on the TV.", LIVING_ROOM, **GOALS)).goals  # still serving
+
+
+@pytest.mark.parametrize(
+    ("goal", "needle"),
+    [
+        ("placed(Egg, Toaster)\nDone", "Toaster"),  # not in the example's list
+        ("sliced(Fridge)\nDone", "Fridge cannot be sliced"),
+        ("open(Fridge)\nclosed(Fridge)\nDone", "contradicts"),
+    ],
+)
+def test_a_goal_example_file_is_checked_like_a_goal(tmp_path, goal: str, needle: str) -> None:
+    assert GOAL_EXAMPLES and all(ex.plan.endswith("Done") for ex in GOAL_EXAMPLES)
+    path = tmp_path / "goals.toml"
+    path.write_text(f'[[example]]\ninstruction = "x"\nobjects = ["Egg", "Fridge"]\ngoal = """{goal}"""\n')
+    with pytest.raises(TapaError) as err:
+        load_examples(path, goals=True)
+    assert err.value.code == ErrorCode.INVALID and "example 1" in err.value.message and needle in err.value.message

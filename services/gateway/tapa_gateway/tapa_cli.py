@@ -25,7 +25,7 @@ from tqdm import tqdm
 
 from tapa_shared import bus, cancel, dataflow, keys, plans
 from tapa_shared.acl import Credentials, local_credentials, run_dir
-from tapa_shared.cli import explore_options, explore_params, load_config
+from tapa_shared.cli import explore_options, explore_params, load_config, mode_option
 from tapa_shared.client import Client
 from tapa_shared.config import BusConfig
 from tapa_shared.endpoint import Endpoint
@@ -481,13 +481,7 @@ def login_list(as_json: bool) -> None:
 @explore_options
 @click.option("--refresh", is_flag=True, help="Explore again even if the scene has a stored object list.")
 @click.option("--grammar/--no-grammar", default=True, show_default=True, help="Grounded decoding.")
-@click.option(
-    "--mode",
-    type=click.Choice(["steps", "goals"]),
-    default="steps",
-    show_default=True,
-    help="What the model writes: the steps, or the goal (the symbolic planner then writes the steps).",
-)
+@mode_option
 @_reply_options(keys.GATEWAY_PLAN, "the structured reply (with its steps)")
 @click.pass_context
 def plan(

@@ -45,14 +45,21 @@ class Example:
     plan: str  # the response: in the plan format (or a goal, in the goals mode's examples), ending with Done
 
 
-def _example(item: object, where: str) -> Example:
-    if not isinstance(item, dict) or set(item) != {"instruction", "objects", "plan"}:
-        raise TapaError(ErrorCode.INVALID, f"{where}: an example needs exactly instruction, objects and plan")
-    instruction, objects, plan = item["instruction"], item["objects"], item["plan"]
-    if not isinstance(instruction, str) or not isinstance(plan, str) or not isinstance(objects, list):
-        raise TapaError(ErrorCode.INVALID, f"{where}: instruction and plan are strings, objects a list of strings")
+def _fields(item: object, where: str, answer: str) -> tuple[str, list[str], str]:
+    """(instruction, objects, the answer: ``plan`` or ``goal``) of one example, their types checked."""
+    if not isinstance(item, dict) or set(item) != {"instruction", "objects", answer}:
+        what = "an example" if answer == "plan" else "a goal example"
+        raise TapaError(ErrorCode.INVALID, f"{where}: {what} needs exactly instruction, objects and {answer}")
+    instruction, objects, text = item["instruction"], item["objects"], item[answer]
+    if not isinstance(instruction, str) or not isinstance(text, str) or not isinstance(objects, list):
+        raise TapaError(ErrorCode.INVALID, f"{where}: instruction and {answer} are strings, objects a list of strings")
     if not instruction.strip() or not objects or not all(isinstance(o, str) and o.strip() for o in objects):
         raise TapaError(ErrorCode.INVALID, f"{where}: instruction and objects must not be empty")
+    return instruction, objects, text
+
+
+def _example(item: object, where: str) -> Example:
+    instruction, objects, plan = _fields(item, where, "plan")
     parsed = parse_plan(plan, objects)
     if not parsed.steps or not parsed.done or parsed.unknown_targets or parsed.unparsable:
         raise TapaError(
@@ -65,13 +72,7 @@ def _example(item: object, where: str) -> Example:
 
 def _goal_example(item: object, where: str) -> Example:
     """A goals-mode example: ``goal`` instead of ``plan``, checked by ``parse_goal`` against its objects."""
-    if not isinstance(item, dict) or set(item) != {"instruction", "objects", "goal"}:
-        raise TapaError(ErrorCode.INVALID, f"{where}: a goal example needs exactly instruction, objects and goal")
-    instruction, objects, goal = item["instruction"], item["objects"], item["goal"]
-    if not isinstance(instruction, str) or not isinstance(goal, str) or not isinstance(objects, list):
-        raise TapaError(ErrorCode.INVALID, f"{where}: instruction and goal are strings, objects a list of strings")
-    if not instruction.strip() or not objects or not all(isinstance(o, str) and o.strip() for o in objects):
-        raise TapaError(ErrorCode.INVALID, f"{where}: instruction and objects must not be empty")
+    instruction, objects, goal = _fields(item, where, "goal")
     try:
         parsed = parse_goal(goal, objects)
     except TapaError as exc:

@@ -25,7 +25,7 @@ from tqdm import tqdm
 
 from tapa_shared import bus, cancel, dataflow, keys, plans
 from tapa_shared.acl import Credentials, local_credentials, run_dir
-from tapa_shared.cli import explore_options, explore_params, load_config
+from tapa_shared.cli import explore_options, explore_params, load_config, mode_option
 from tapa_shared.client import Client
 from tapa_shared.config import BusConfig
 from tapa_shared.endpoint import Endpoint
@@ -481,6 +481,7 @@ def login_list(as_json: bool) -> None:
 @explore_options
 @click.option("--refresh", is_flag=True, help="Explore again even if the scene has a stored object list.")
 @click.option("--grammar/--no-grammar", default=True, show_default=True, help="Grounded decoding.")
+@mode_option
 @_reply_options(keys.GATEWAY_PLAN, "the structured reply (with its steps)")
 @click.pass_context
 def plan(
@@ -491,6 +492,7 @@ def plan(
     strategy: str,
     refresh: bool,
     grammar: bool,
+    mode: str,
     seed: int,
     timeout: float,
     as_json: bool,
@@ -507,7 +509,7 @@ def plan(
             objects=object_list,
             strategy=strategy,
             params=explore_params(exploration, seed),
-            options=PlanOptions(seed=seed, grammar=grammar),
+            options=PlanOptions(seed=seed, grammar=grammar, mode=mode),
             refresh=refresh,
         )
     except (TypeError, msgspec.ValidationError) as exc:
@@ -517,6 +519,8 @@ def plan(
         click.echo(_dump(reply))
         return
     click.echo(f"Objects ({len(reply.objects)}): {', '.join(reply.objects)}")
+    if reply.plan.goals:
+        click.echo(f"Goal: {'; '.join(reply.plan.goals)}")
     click.echo(f"Plan for: {instruction}")
     click.echo(plans.format_answer(reply.plan))
     click.echo(

@@ -4,7 +4,13 @@ A ``Service`` owns one Zenoh session, a liveliness token ``tapa/alive/<service>/
 and any number of queryables. Each queryable decodes and validates its request, runs the
 handler on a worker thread (so slow work never blocks Zenoh's own threads), and answers
 either with the handler's reply (plus any ``Progress`` partials it emitted) or with an
-``ErrorReply``. A bounded queue in front of the workers answers ``busy`` when full.
+``ErrorReply``. A bounded queue in front of the workers answers ``busy`` when full. A request
+is cancelled, running or queued, by a put on ``tapa/cancel/<its id>`` and, on a streaming
+endpoint, when its caller's token ``tapa/caller/<its id>`` goes (``cancel.py``).
+
+On the calling side a stream ends in one of three ways, each told apart: the final reply; Zenoh's
+own ``Timeout`` error when the query's time ran out, after partial replies or none (``timeout``);
+or nothing more when the service or the router went away mid-request (``unavailable``).
 """
 
 from __future__ import annotations
@@ -94,15 +100,22 @@ def _payload(sample: Any) -> bytes:
     return sample.payload.to_bytes() if sample.payload is not None else b""
 
 
-def _error_of(sample: Any) -> TapaError:
-    """A service's ErrorReply, or Zenoh's own error (a query that timed out gets the text "Timeout")."""
+def _error_of(sample: Any, key: str, timeout: float, replies: int) -> TapaError:
+    """A service's ErrorReply, or Zenoh's own error: a query whose time ran out gets the text "Timeout",
+    also after partial replies (eclipse-zenoh 1.10; ``replies`` says how many came before)."""
     encoding = str(sample.encoding) if sample.encoding is not None else ""
     for fmt in ("msgpack", "json"):
         if encoding.startswith(codec.mime_of(fmt)):  # services always tag their error replies
             return codec.decode_error(_payload(sample), fmt)
     text = _payload(sample).decode("utf-8", "replace").strip()
-    code = ErrorCode.TIMEOUT if text.lower() == "timeout" else ErrorCode.UNAVAILABLE
-    return TapaError(code, f"Zenoh: {text or 'error without a message'} ({encoding or 'no encoding'})")
+    if text.lower() == "timeout":
+        came = f"after {replies} partial replies, " if replies else ""
+        return TapaError(
+            ErrorCode.TIMEOUT,
+            f"{key} timed out (Zenoh's Timeout): {came}no final reply within {timeout:g} s",
+            {"key": key, "replies": replies},
+        )
+    return TapaError(ErrorCode.UNAVAILABLE, f"Zenoh: {text or 'error without a message'} ({encoding or 'no encoding'})")
 
 
 def request_stream(
@@ -118,7 +131,10 @@ def request_stream(
     """Send ``message`` to ``key`` and yield every decoded reply (partials, then the final).
 
     ``request_id`` goes in the query's attachment (``cancel.py``); ``cancellation`` ends the wait early.
-    Raises ``TapaError`` for an error reply, and ``unavailable`` when nobody answered.
+    Raises ``TapaError`` for an error reply, ``timeout`` when the query's
+    time ran out before its final reply (partial replies or not), and ``unavailable`` when nobody
+    answered or, for a ``reply_type`` that takes ``Progress`` and more, the stream ended on a
+    ``Progress``: the service (or the router) went away mid-request.
     """
     extra: dict[str, Any] = {} if request_id is None else {"attachment": request_id.encode("ascii")}
     if cancellation is not None:
@@ -131,15 +147,23 @@ def request_stream(
         consolidation=zenoh.ConsolidationMode.NONE,
         **extra,
     )
-    answered = False
+    count = 0
+    partial = False  # the last reply was a Progress that a final reply has to follow
     started = time.monotonic()
     for reply in replies:
-        answered = True
-        if reply.ok is not None:
-            yield codec.decode(_payload(reply.ok), reply_type, max_bytes=max_bytes)
-        else:
-            raise _error_of(reply.err)
-    if not answered:
+        if reply.ok is None:
+            raise _error_of(reply.err, key, timeout, count)
+        count += 1
+        item = codec.decode(_payload(reply.ok), reply_type, max_bytes=max_bytes)
+        partial = isinstance(item, Progress) and reply_type is not Progress
+        yield item
+    if partial:
+        raise TapaError(
+            ErrorCode.UNAVAILABLE,
+            f"{key} sent {count} partial replies but no final one: the service (or the router) went away",
+            {"key": key, "replies": count},
+        )
+    if not count:
         waited = time.monotonic() - started
         code = ErrorCode.TIMEOUT if waited >= timeout * 0.95 else ErrorCode.UNAVAILABLE
         raise TapaError(code, f"no service answered {key} (waited {waited:.1f} s)", {"key": key})
@@ -156,8 +180,10 @@ def request(
     request_id: str | None = None,
     cancellation: zenoh.CancellationToken | None = None,
 ) -> T:
-    """Request/reply: returns the final reply of type ``reply_type``; Progress goes to ``on_progress``."""
-    final = None
+    """Request/reply: returns the final reply of type ``reply_type``; Progress goes to ``on_progress``.
+
+    Raises as ``request_stream`` does: a stream cut off before its final reply is never taken for one.
+    """
     stream_type = Progress | reply_type if reply_type is not Progress else Progress
     for item in request_stream(session, key, message, stream_type, timeout, max_bytes, request_id, cancellation):
         if isinstance(item, Progress) and reply_type is not Progress:
@@ -166,11 +192,9 @@ def request(
         else:
             # Return at the first final reply: waiting for the query to close would also wait out a
             # second matching queryable that died mid-query (the full timeout).
-            final = item
-            break
-    if final is None:  # the service answered, then went away (killed mid-request)
-        raise TapaError(ErrorCode.UNAVAILABLE, f"{key} sent progress but no final reply: the service went away")
-    return final
+            return item
+    # request_stream ends without raising only after a final reply, which returned above.
+    raise AssertionError(f"{key}: the reply stream ended without a final reply")
 
 
 def _request_id_of(query: zenoh.Query) -> str | None:
@@ -248,6 +272,19 @@ class _Route:
     jobs: queue.Queue
 
 
+@dataclass
+class _Asked:
+    """A query taken into a route's queue, with the scope its request is cancelled through from then on."""
+
+    query: zenoh.Query
+    scope: cancel.Scope
+    refused: TapaError | None = None  # its attachment is no request id: it is answered this, unrun
+
+
+# How long a service asks the router whether a caller's token is still held (``Service._confirm_gone``).
+CONFIRM_S = 5.0
+
+
 def drain(jobs: queue.Queue, stop: threading.Event, handle: Callable[[Any], None]) -> None:
     """Hand each item of ``jobs`` to ``handle`` until ``stop`` is set (looked at every 0.2 s)."""
     while not stop.is_set():
@@ -282,9 +319,11 @@ class Service:
         self._queryables: list[Any] = []
         self._threads: list[threading.Thread] = []
         self._token = None
-        # Requests in progress by id, for ``tapa/cancel/<id>`` (subscribed with the first endpoint served).
+        # Requests in progress by id, for ``tapa/cancel/<id>`` (subscribed with the first endpoint served)
+        # and for their callers' tokens ``tapa/caller/<id>`` (watched with the first streaming endpoint).
         self.cancels = cancel.Registry()
         self._cancel_sub: Any = None
+        self._callers_sub: Any = None
 
     def expr(self, endpoint: Endpoint) -> str:
         """The key expression this instance serves ``endpoint`` on (its own id as the ``replica``)."""
@@ -301,6 +340,11 @@ class Service:
             raise ValueError(f"{endpoint.name} belongs to {endpoint.owner}; {self.name} cannot serve it")
         route = _Route(endpoint, handler, queue.Queue(maxsize=queue_size))
         self._routes.append(route)
+        if endpoint.streaming and self._callers_sub is None:  # long work stops when its caller goes
+            # History: a caller's token may predate this service (a try on this replica after another died).
+            self._callers_sub = self.session.liveliness().declare_subscriber(
+                keys.CALLER_ANY, self._on_caller, history=True
+            )
         # A caller may call its request off, even one still queued here. Subscribed before the queryable is
         # declared (declarations reach the router in order), so a caller answered once is also heard.
         if self._cancel_sub is None:
@@ -319,13 +363,51 @@ class Service:
         request_id = keys.cancel_part(str(sample.key_expr))
         if request_id is None:  # not a key of ours: nothing to stop
             return
-        if self.cancels.cancel(request_id, "its caller cancelled it"):
+        if self.cancels.cancel(request_id, cancel.CALLER_CANCELLED):
             log.info("%s: request %s cancelled by its caller", self.name, request_id)
 
-    def _accept(self, route: _Route, query: zenoh.Query) -> None:
+    def _on_caller(self, sample: zenoh.Sample) -> None:
+        request_id = keys.caller_part(str(sample.key_expr))
+        if sample.kind != zenoh.SampleKind.DELETE or request_id is None:
+            return
+        scopes = self.cancels.scopes(request_id)  # the requests of that id here now, not any that come later
+        if scopes:
+            # Off Zenoh's thread: asking the router from its own callback could wait on itself.
+            threading.Thread(
+                target=self._confirm_gone, args=(request_id, scopes), name=f"{self.name}:caller", daemon=True
+            ).start()
+
+    def _confirm_gone(self, request_id: str, scopes: list[cancel.Scope]) -> None:
+        """Cancel ``scopes`` (``request_id``'s, when its caller's token went) unless the router holds one now.
+
+        A caller that asks again with the same id (the gateway explores, then plans, for one job)
+        undeclares one token and declares the next before its next query; the old token's end may
+        reach this service after that query. The router had the new token before it passed the
+        query on, and holds it until that request's final reply, so a caller that asked again is
+        told from one gone. Only the scopes open when the end came are cancelled, and only while
+        they still are: a request that ended since, and any that came after, are not its caller's loss.
+        """
         try:
-            route.jobs.put_nowait(query)
+            replies = self.session.liveliness().get(keys.caller(request_id), timeout=CONFIRM_S)
+            held = any(r.ok is not None for r in replies)
+        except zenoh.ZError:  # the session is closing: nothing left to stop
+            return
+        if held:
+            return
+        still_open = self.cancels.scopes(request_id)
+        if [s for s in scopes if s in still_open and s.cancel(cancel.CALLER_GONE)]:
+            log.info("%s: request %s cancelled: its caller went away", self.name, request_id)
+
+    def _accept(self, route: _Route, query: zenoh.Query) -> None:
+        # The scope opens now, so a request still queued is cancelled too (answered so, unrun).
+        try:
+            asked = _Asked(query, self.cancels.open(_request_id_of(query)))
+        except TapaError as exc:
+            asked = _Asked(query, cancel.Scope(), refused=exc)
+        try:
+            route.jobs.put_nowait(asked)
         except queue.Full:
+            self.cancels.close(asked.scope)
             self._reply_error(
                 query,
                 "msgpack",
@@ -336,28 +418,29 @@ class Service:
             query.drop()
 
     def _work(self, route: _Route) -> None:
-        drain(route.jobs, self._stop, lambda query: self._serve_once(route, query))
+        drain(route.jobs, self._stop, lambda asked: self._serve_once(route, asked))
 
-    def _serve_once(self, route: _Route, query: zenoh.Query) -> None:
+    def _serve_once(self, route: _Route, asked: _Asked) -> None:
         try:
-            self._serve(route, query)
+            self._serve(route, asked)
         finally:
-            query.drop()
+            asked.query.drop()
 
-    def _serve(self, route: _Route, query: zenoh.Query) -> None:
+    def _serve(self, route: _Route, asked: _Asked) -> None:
         fmt: codec.Format = "msgpack"
+        query, scope = asked.query, asked.scope
         key = str(query.key_expr)
         endpoint = route.endpoint
         try:
-            data = query.payload.to_bytes() if query.payload is not None else b""
-            fmt = codec.format_of(str(query.encoding) if query.encoding is not None else "", data)
-            parts = {k: v for k, v in endpoint.parse(key).items() if k != "replica"}
-            if not data:
-                raise TapaError(ErrorCode.MALFORMED, f"empty payload: {key} needs a request message")
-            request_id = _request_id_of(query)
-            request_msg = codec.decode(data, endpoint.request, fmt, self.max_request_bytes)
-            scope = self.cancels.open(request_id)
-            try:
+            try:  # closed before the final reply: a caller that has it may go without cancelling anything
+                data = query.payload.to_bytes() if query.payload is not None else b""
+                fmt = codec.format_of(str(query.encoding) if query.encoding is not None else "", data)
+                parts = {k: v for k, v in endpoint.parse(key).items() if k != "replica"}
+                if not data:
+                    raise TapaError(ErrorCode.MALFORMED, f"empty payload: {key} needs a request message")
+                if asked.refused is not None:
+                    raise asked.refused
+                request_msg = codec.decode(data, endpoint.request, fmt, self.max_request_bytes)
                 with cancel.entered(scope):
                     scope.check()  # cancelled while it waited in the queue
                     if endpoint.streaming:
@@ -416,9 +499,10 @@ class Service:
         for q in self._queryables:
             q.undeclare()
         self._queryables.clear()
-        if self._cancel_sub is not None:
-            self._cancel_sub.undeclare()
-            self._cancel_sub = None
+        for sub in (self._cancel_sub, self._callers_sub):
+            if sub is not None:
+                sub.undeclare()
+        self._cancel_sub = self._callers_sub = None
         for t in self._threads:
             t.join(timeout=2.0)
         self.session.close()

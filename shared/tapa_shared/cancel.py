@@ -11,6 +11,18 @@ The id rides in the query's attachment (ASCII, one key chunk), so a hop that cal
 it on without a field in any message: the gateway's job id reaches the explorer, the detectors
 and the planner. Code running for a request finds its scope with ``current()`` (a context
 variable: a thread pool's tasks must be submitted with ``contextvars.copy_context().run``).
+
+A caller that goes without a word (killed, frozen past Zenoh's lease, its link cut) is noticed
+by its liveliness token ``tapa/caller/<request id>`` (``keys.caller``), which it holds while the
+request runs: ``Client.call`` declares it before a streaming call made for a request and
+undeclares it after the final reply. A service serving a streaming endpoint watches those tokens
+and, when one goes while a request of that id runs or waits in its queue, asks the router whether
+a token of that id is still held (a caller asking again with the same id holds a new one) and, if
+none is, cancels those requests (reason ``CALLER_GONE``; unlike a cancel put, the id is not
+remembered). Zenoh drops a dead session's tokens as its link closes, or once its lease runs out,
+so the work stops within seconds; a caller that holds no token keeps its work running to the end.
+So a gateway SIGKILLed mid-job leaves no exploration or plan running for nobody, and a Zenoh
+client of the gateway that goes has its job cancelled.
 """
 
 from __future__ import annotations
@@ -26,6 +38,9 @@ from .endpoint import check_chunk
 from .errors import ErrorCode, TapaError
 
 MAX_ID_CHARS = 64
+# Why a service cancels a request: its caller said so (``tapa/cancel/<id>``), or its caller's token went.
+CALLER_CANCELLED = "its caller cancelled it"
+CALLER_GONE = "its caller went away"
 
 _current: contextvars.ContextVar[Scope | None] = contextvars.ContextVar("tapa_request", default=None)
 
@@ -172,6 +187,11 @@ class Registry:
         for scope in scopes:
             scope.cancel(reason)
         return len(scopes)
+
+    def scopes(self, request_id: str) -> list[Scope]:
+        """The open scopes of ``request_id``: its requests that run or wait here now."""
+        with self._lock:
+            return list(self._open.get(request_id, ()))
 
     def was_cancelled(self, request_id: str) -> bool:
         """A cancel for ``request_id`` came lately."""

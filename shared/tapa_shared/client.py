@@ -9,7 +9,9 @@ full) goes to another replica; when every live one has failed it waits, bounded,
 
 A call made for a request (code running in a ``cancel.Scope``: a service's handler, a gateway job)
 carries the request's id to the service it asks, is refused ``cancelled`` once the request is, and
-a try in flight then ends at once (``cancel.py``).
+a try in flight then ends at once (``cancel.py``). A streaming call made for a request holds the
+caller's liveliness token ``tapa/caller/<request id>`` from before its first try until its final
+reply or error, so the service stops the work if this process goes away meanwhile.
 """
 
 from __future__ import annotations
@@ -18,7 +20,8 @@ import logging
 import threading
 import time
 from collections import Counter
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from typing import Any
 
 import zenoh
@@ -119,9 +122,36 @@ class Client:
         """
         if endpoint not in self.component.calls:
             raise ValueError(f"{self.component.name} does not declare a call to {endpoint.name} (tapa_shared.keys)")
+        scope = cancel.current()
+        request_id = scope.request_id if scope is not None else None
+        with self._caller_token(endpoint, request_id):
+            return self._tries(endpoint, message, timeout, on_progress, deadline, scope, parts)
+
+    @contextmanager
+    def _caller_token(self, endpoint: Endpoint, request_id: str | None) -> Iterator[None]:
+        """Hold ``tapa/caller/<request id>`` through a streaming call made for a request (every try of it)."""
+        if request_id is None or not endpoint.streaming:
+            yield
+            return
+        token = self.session.liveliness().declare_token(keys.caller(request_id))
+        try:
+            yield
+        finally:
+            token.undeclare()
+
+    def _tries(
+        self,
+        endpoint: Endpoint,
+        message: Message,
+        timeout: float | None,
+        on_progress: OnProgress | None,
+        deadline: float | None,
+        scope: cancel.Scope | None,
+        parts: dict[str, str],
+    ) -> Any:
+        """``call``'s tries, by the endpoint's retry policy."""
         policy = endpoint.retry
         per_try = endpoint.timeout_s if timeout is None else timeout
-        scope = cancel.current()
         request_id = scope.request_id if scope is not None else None
         avoid: set[str] = set()
         backoff = policy.backoff_s

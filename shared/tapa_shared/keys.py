@@ -186,8 +186,28 @@ def cancel(request_id: str) -> str:
 
 def cancel_part(key: str) -> str | None:
     """The request id of a cancel key, or None for a key that is not one of ours."""
+    return _request_part(key, "cancel")
+
+
+# A caller of a streaming endpoint holds the liveliness token ``tapa/caller/<request id>`` while its
+# request runs; the services serving streaming endpoints watch them and stop the work for a request
+# whose caller's token goes (``cancel.py``). A caller without one keeps its work running to the end.
+CALLER = "tapa/caller/{request}"
+CALLER_ANY = "tapa/caller/*"
+
+
+def caller(request_id: str) -> str:
+    return f"tapa/caller/{check_chunk(request_id, 'request id')}"
+
+
+def caller_part(key: str) -> str | None:
+    """The request id of a caller's liveliness key, or None for a key that is not one of ours."""
+    return _request_part(key, "caller")
+
+
+def _request_part(key: str, kind: str) -> str | None:
     chunks = str(key).split("/")
-    if len(chunks) != 3 or chunks[:2] != [ROOT, "cancel"]:
+    if len(chunks) != 3 or chunks[:2] != [ROOT, kind]:
         return None
     try:
         return check_chunk(chunks[2], "request id")
@@ -213,5 +233,9 @@ def key_table() -> str:
     rows.append(
         "| `tapa/cancel/<request>` | callers of a streaming endpoint | put, no payload | "
         "stop the work for that request id (the queries' attachment) |"
+    )
+    rows.append(
+        "| `tapa/caller/<request>` | callers of a streaming endpoint | liveliness token | "
+        "held while the request runs: when it goes, the work for that request id stops |"
     )
     return "\n".join(rows)

@@ -15,6 +15,7 @@ import time
 from collections.abc import Iterator
 
 import httpx
+import plancaller
 import pytest
 
 from tapa_shared import bus, cancel, keys
@@ -22,7 +23,7 @@ from tapa_shared.client import Client
 from tapa_shared.config import BusConfig
 from tapa_shared.errors import ErrorCode, TapaError
 from tapa_shared.schemas import DetectReply, DetectRequest, GatewayPlanRequest, PlanOptions
-from tapatest import VENV_BIN, Stack, wait_until
+from tapatest import VENV_BIN, Stack, http_healthy, wait_until
 
 LIVING = ["Sofa", "Television", "RemoteControl", "TVStand", "FloorLamp", "CoffeeTable"]
 # A plan that decodes for tens of seconds: free text at a high temperature, 2,048 tokens.
@@ -101,6 +102,18 @@ def _plans_decoded(stack) -> int:
     return len(re.findall(r"planner: \d+ steps \(", stack.procs.log("planner")))
 
 
+def _planner_stopped_then_free(stack, http: httpx.Client, plan_id: str, plans_before: int) -> None:
+    """The planner says it stopped decoding ``plan_id``, and the next plan does not wait behind its 2,048 tokens."""
+    assert wait_until(lambda: f"request {plan_id} was cancelled" in stack.procs.log("planner"), 30), stack.procs.log(
+        "planner"
+    )[-2000:]
+    quick = http.post("/v1/plans", json={"instruction": "Turn on the lamp", "objects": LIVING, "options": QUICK})
+    assert quick.status_code == 200, quick.text
+    # One decoder: had the cancelled plan gone on, its line would come before the quick plan's.
+    assert wait_until(lambda: _plans_decoded(stack) > plans_before, 30)
+    assert _plans_decoded(stack) == plans_before + 1, "the cancelled plan decoded to its end before the next one"
+
+
 def _newest(http: httpx.Client, instruction: str) -> dict | None:
     return next(
         (r for r in http.get("/v1/history", params={"limit": 50}).json() if r["instruction"] == instruction), None
@@ -120,15 +133,7 @@ def test_delete_cancels_a_running_plan_at_once_and_the_planner_is_free_for_the_n
     assert reply.json()["status"] == "cancelled" and reply.json()["error_code"] == "cancelled"
     event, data = _final_event(http, plan_id)
     assert event == "ErrorReply" and data["code"] == "cancelled"
-    # The planner stopped decoding (it says so), so the next plan does not wait behind 2,048 tokens.
-    assert wait_until(lambda: f"request {plan_id} was cancelled" in stack.procs.log("planner"), 30), stack.procs.log(
-        "planner"
-    )[-2000:]
-    quick = http.post("/v1/plans", json={"instruction": "Turn on the lamp", "objects": LIVING, "options": QUICK})
-    assert quick.status_code == 200, quick.text
-    # One decoder: had the cancelled plan gone on, its line would come before the quick plan's.
-    assert wait_until(lambda: _plans_decoded(stack) > plans_before, 30)
-    assert _plans_decoded(stack) == plans_before + 1, "the cancelled plan decoded to its end before the next one"
+    _planner_stopped_then_free(stack, http, plan_id, plans_before)
     # Idempotent: the same answer again; the record keeps its state.
     again = http.delete(f"/v1/plans/{plan_id}")
     assert again.status_code == 200 and again.json()["status"] == "cancelled"
@@ -285,3 +290,57 @@ def test_queued_plans_are_cancelled_unrun_in_the_gateway_and_in_the_planners_que
         "the plan cancelled in the gateway's queue never reached the planner"
     )
     assert all(_status(http, i) == "cancelled" for i in ids)
+
+
+def _holds_caller_token(session, request_id: str) -> bool:
+    """The router has a caller's token for ``request_id`` (``tapa/caller/<id>``)."""
+    return any(r.ok is not None for r in session.liveliness().get(keys.caller(request_id), timeout=10))
+
+
+def test_a_zenoh_client_process_killed_mid_plan_has_its_plan_cancelled(cancel_stack, http):
+    """SIGKILL: the client's token goes with its link, so the gateway cancels the job (recorded so) and
+    tells the planner, which stops decoding and is free for the next plan."""
+    stack, _ = cancel_stack
+    instruction = "Watch TV, then vanish"
+    request = GatewayPlanRequest(instruction=instruction, objects=LIVING, options=PlanOptions(**LONG))
+    caller = plancaller.start(stack.procs, stack.endpoint, "vanishing-1", request)
+    session = bus.open_session(BusConfig(connect=[stack.endpoint], connect_timeout_s=10), "observer")
+    try:
+        assert wait_until(lambda: _newest(http, instruction), 60), stack.procs.log(caller)[-2000:]
+        job = _newest(http, instruction)["id"]
+        # The gateway holds the job's token from just before it asks the planner: the plan is on its way there.
+        assert wait_until(lambda: _holds_caller_token(session, job), 60), _newest(http, instruction)
+        plans_before = _plans_decoded(stack)
+        stack.procs.stop(caller, signal.SIGKILL)
+        assert wait_until(lambda: _newest(http, instruction)["status"] == "cancelled", 30), _newest(http, instruction)
+        assert _newest(http, instruction)["error_message"] == "its Zenoh client went away"
+        _planner_stopped_then_free(stack, http, job, plans_before)
+        assert wait_until(lambda: not _holds_caller_token(session, job), 30), "the gateway let go of the job's token"
+    finally:
+        session.close()
+
+
+def test_a_gateway_killed_mid_exploration_leaves_the_explorer_free_for_the_restarted_one(cancel_stack, http):
+    """SIGKILL the gateway with two explorations running: its calls' tokens go with it, so the explorer stops
+    both (before: both of its workers ran on for the dead gateway and the next exploration waited behind them)."""
+    stack, counter = cancel_stack
+    huge = {"strategy": "traversal", "params": {"grid": 0.25, "rotation": 30}}  # thousands of views at 5 a second
+    ids = [
+        _start(http, instruction=f"Make toast ({scene})", scene=scene, **huge) for scene in ("FloorPlan5", "FloorPlan6")
+    ]
+    try:
+        assert wait_until(lambda: set(ids) <= counter.ids, 60), "both explorations send frames"
+        stack.procs.stop("gateway", signal.SIGKILL)
+        assert wait_until(lambda: all(f"request {i} was cancelled" in stack.procs.log("explorer") for i in ids), 30), (
+            stack.procs.log("explorer")[-3000:]
+        )
+        assert stack.procs.log("explorer").count("its caller went away") >= 2
+    finally:
+        if stack.procs.procs["gateway"].poll() is not None:
+            stack.start("gateway")
+        assert wait_until(lambda: http_healthy(stack.url), 60), stack.procs.log("gateway")[-2000:]
+    counter.settled()
+    small = http.post("/v1/scenes/FloorPlan201/explore", json={"strategy": "centre", "params": {"rotation": 60}})
+    assert small.status_code == 200, small.text
+    assert small.json()["n_images"] == 6
+    assert [_status(http, i) for i in ids] == ["interrupted", "interrupted"]

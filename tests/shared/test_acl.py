@@ -3,10 +3,12 @@
 from __future__ import annotations
 
 import stat
+import threading
 
 import pytest
+import zenoh
 
-from tapa_shared import bus, codec, keys, schemas
+from tapa_shared import bus, cancel, codec, keys, schemas
 from tapa_shared.acl import Credentials
 from tapa_shared.client import Client
 from tapa_shared.config import BusConfig, RouterConfig
@@ -147,6 +149,54 @@ def test_a_caller_of_long_work_may_cancel_it_and_nobody_else_may(secured):
         router_has_caught_up(detector)
         assert wait_until(lambda: heard(gateway, "second"), 30)
         assert not planner.cancels.was_cancelled("rogue"), "a detector must not cancel other components' work"
+    finally:
+        detector.close()
+        gateway.close()
+        planner.close()
+
+
+def _caller_tokens(session, timeout: float = 10) -> set[str]:
+    """The callers' tokens ``session`` is shown; a refused liveliness query is only known so once ``timeout`` passed."""
+    return {str(r.ok.key_expr) for r in session.liveliness().get(keys.CALLER_ANY, timeout=timeout) if r.ok is not None}
+
+
+def test_a_caller_of_long_work_holds_a_token_its_service_watches_and_nobody_else_may(secured):
+    """``tapa/caller/*``: the planner stops the plan of a gateway that goes; a detector (it calls nothing) may
+    neither hold such a token nor watch them."""
+    planner = bus.Service("planner", _as("planner", secured), "p1")
+    scopes: list[cancel.Scope] = []
+
+    def plan(request: schemas.PlanRequest, emit) -> schemas.PlanReply:
+        scopes.append(cancel.current())
+        scopes[-1].wait(60)
+        cancel.check()
+        raise AssertionError("the plan was not cancelled")
+
+    planner.serve(keys.PLANNER_PLAN, plan)
+    planner.announce()
+    gateway = bus.open_session(_as("gateway", secured), "gateway")
+    detector = bus.open_session(_as("detector", secured), "detector")
+
+    def ask() -> None:
+        with cancel.entered(cancel.Scope("job-1")):
+            try:
+                Client(gateway, "gateway").call(keys.PLANNER_PLAN, schemas.PlanRequest(instruction="hi", objects=[]))
+            except (TapaError, zenoh.ZError):  # its session closes under it
+                pass
+
+    try:
+        wait_tokens(gateway, {keys.alive("planner", "p1")})
+        threading.Thread(target=ask, daemon=True).start()
+        assert wait_until(lambda: scopes, 30), "the gateway's plan never reached the planner"
+        rogue = detector.liveliness().declare_token(keys.caller("rogue"))
+        router_has_caught_up(detector)  # the rogue token has reached the router (and was refused)
+        assert _caller_tokens(planner.session) == {keys.caller("job-1")}
+        # A session answers for its own tokens; the router shows it no one else's.
+        assert keys.caller("job-1") not in _caller_tokens(detector, 3), "a detector must not watch others' callers"
+        rogue.undeclare()
+        gateway.close()
+        assert wait_until(lambda: scopes[0].cancelled, 30), "the planner never saw its caller go"
+        assert scopes[0].reason == cancel.CALLER_GONE
     finally:
         detector.close()
         gateway.close()

@@ -5,6 +5,8 @@ reply, its error or ``cancelled`` (``JobManager.cancel``: an HTTP ``DELETE``, a 
 gone); each client reads only its own job's event list, so streams never mix. Every call out of
 the gateway goes through the manager's one ``Client``, in the job's ``cancel.Scope``: the job id
 travels with every call it causes, and cancelling the job stops them (``tapa_shared.cancel``).
+While it asks the explorer or the planner, this process holds the job's caller token
+``tapa/caller/<job id>``: a gateway killed mid-job leaves no exploration or plan running for nobody.
 """
 
 from __future__ import annotations

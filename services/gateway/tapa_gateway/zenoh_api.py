@@ -2,7 +2,9 @@
 
 Replies come in the encoding of the query (msgpack or JSON), so a generic Zenoh tool can
 send JSON; ``tapa_shared.bus.Service`` does the decoding, validation and error replies. A client that
-attaches a request id to its query and puts ``tapa/cancel/<that id>`` cancels the job it asked for.
+attaches a request id to its query and puts ``tapa/cancel/<that id>`` cancels the job it asked for;
+one that also holds the liveliness token ``tapa/caller/<that id>`` has its job cancelled when it goes
+away (the record says so: "its Zenoh client went away").
 """
 
 from __future__ import annotations
@@ -25,15 +27,21 @@ from .config import GatewayConfig
 from .jobs import JobManager
 
 
+def _why(reason: str) -> str:
+    """What a job's record says when its Zenoh client's request was cancelled for ``reason``."""
+    return "its Zenoh client went away" if reason == cancel.CALLER_GONE else "its Zenoh client cancelled it"
+
+
 def serve(service: Service, manager: JobManager, config: GatewayConfig) -> None:
     def relay(request: GatewayPlanRequest | ExploreRequest, emit: Emit) -> GatewayPlanReply | ExploreReply:
         job = manager.submit(request)
-        # A client that put tapa/cancel/<the id it attached> cancels its job (off Zenoh's thread: a store write).
+        # A client that put tapa/cancel/<the id it attached>, or whose token tapa/caller/<that id> went, cancels
+        # its job (off Zenoh's thread: a store write).
         scope = cancel.current()
         forget = (
             scope.on_cancel(
                 lambda: threading.Thread(
-                    target=manager.cancel_quietly, args=(job.id, "its Zenoh client cancelled it"), daemon=True
+                    target=manager.cancel_quietly, args=(job.id, _why(scope.reason)), daemon=True
                 ).start()
             )
             if scope is not None and scope.request_id is not None

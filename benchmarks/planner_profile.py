@@ -14,7 +14,7 @@ the same tokens are replayed to time each part on its own, per token, median ove
   recorded tokens, no model);
 - prompt: evaluating the request's part of the prompt after the cached prefix.
 
-Writes the JSON and prints a markdown table (the planner README's "Where the time goes").
+Writes the JSON and prints a markdown table (services/planner/README.md, "Where the time goes").
 """
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""Reliability figures for the README: router restart recovery, and /healthz with 50 clients waiting.
+"""Reliability figures for docs/reliability.md: router restart recovery, and /healthz with 50 clients waiting.
 
 Starts a whole stack as real processes on loopback (the fault suite's ``tapatest.Stack``), then:
 - ``/healthz`` latency (p50/p95 of ``--probes`` calls) while 50 HTTP clients wait on plans with the

@@ -2,7 +2,7 @@
 
 Each endpoint is declared once here (``endpoint.Endpoint``); services serve them with
 ``Service.serve`` and call them with ``Client.call``, which refuses an endpoint the caller
-has not declared in ``COMPONENTS``. The README's key table is ``key_table()`` (a test keeps
+has not declared in ``COMPONENTS``. The key table of docs/architecture.md is ``key_table()`` (a test keeps
 them equal) and ``tapa graph`` draws ``COMPONENTS``.
 
 Scenes sit in the key (not only in the payload) so that access control and monitoring tools
@@ -223,7 +223,7 @@ def _type_name(kind) -> str:
 
 
 def key_table() -> str:
-    """The README's key table, from the declarations (``<part>`` for a named part)."""
+    """The key table of docs/architecture.md, from the declarations (``<part>`` for a named part)."""
     rows = ["| key expression | served by | request → reply | what |", "|---|---|---|---|"]
     for e in ENDPOINTS:
         key = e.template.replace("{", "<").replace("}", ">")

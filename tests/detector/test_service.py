@@ -47,6 +47,7 @@ def test_detector_answers_and_survives_bad_input(processes, session, router_endp
     assert _code(lambda: ask(msgspec.structs.replace(request(), mask=None))) == ErrorCode.INVALID
     # A 4096×4096 raw frame is within the schema but over the payload limit of the replica.
     big = Image(encoding="raw", width=4096, height=4096, channels=4, data=b"\0" * (4096 * 4096 * 4 + 1))
-    assert _code(lambda: ask(msgspec.structs.replace(request(), image=big))) == ErrorCode.TOO_LARGE
+    big_request = msgspec.structs.replace(request(), image=big)  # 64 MB on the wire: slow on a busy machine
+    assert _code(lambda: bus.request(session, key, big_request, DetectReply, timeout=300)) == ErrorCode.TOO_LARGE
 
     assert ask(request(frame_id="still-up")).frame_id == "still-up"

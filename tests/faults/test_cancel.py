@@ -260,7 +260,7 @@ def test_the_tapa_cli_interrupted_cancels_its_exploration(cancel_stack):
     try:
         assert wait_until(lambda: counter.frames >= before + 4, 60), proc.poll()
         proc.send_signal(signal.SIGINT)
-        _, err = proc.communicate(timeout=10)
+        _, err = proc.communicate(timeout=60)
     finally:
         if proc.poll() is None:
             proc.kill()

@@ -13,7 +13,9 @@ from tapa_planner.planner import Planner
 
 @pytest.fixture(scope="module")
 def planner() -> Planner:
-    return Planner(PlannerConfig())
+    # The request bound is the service's guard against a runaway decode, not what a test measures: on a busy
+    # machine a plan may take minutes.
+    return Planner(PlannerConfig(request_timeout_s=600))
 
 
 @pytest.fixture(scope="session")

@@ -154,11 +154,11 @@ def test_few_shot_examples_from_a_file(planner: Planner, tmp_path) -> None:
         'plan = """Step 1. Move to the fridge (Target: fridge)\nStep 2. Pull the door of the fridge (Target: fridge)\n'
         'Done"""\n'
     )
-    custom = Planner(PlannerConfig(examples_path=str(path), few_shot=1), planner.model)
+    custom = Planner(PlannerConfig(examples_path=str(path), few_shot=1, request_timeout_s=600), planner.model)
     assert "Open the fridge." in custom.prompt.build("x", ["Y"]).prefix[0][0]
     assert_grounded(custom.plan(request("Turn on the TV.")), LIVING_ROOM)
     # No examples at all is allowed too (a tuned model needs none).
-    bare = Planner(PlannerConfig(few_shot=0), planner.model)
+    bare = Planner(PlannerConfig(few_shot=0, request_timeout_s=600), planner.model)
     assert "### Response:\nStep" not in bare.prompt.build("x", ["Y"]).prefix[0][0]
 
 

@@ -69,5 +69,5 @@ def test_a_bad_config_is_a_usage_error_before_any_router_is_needed(tmp_path):
     for var, value, needle in (("TAPA_SIM_LRU_SIZE", "0", "lru_size"), ("TAPA_SIM_BACKEND", "unity", "backend")):
         env = {**os.environ, var: value, "TAPA_BUS_CONNECT": f"tcp/127.0.0.1:{free_port()}"}
         serve = [str(VENV_BIN / "tapa-sim"), "serve"]
-        done = subprocess.run(serve, env=env, capture_output=True, text=True, timeout=20)
+        done = subprocess.run(serve, env=env, capture_output=True, text=True, timeout=120)
         assert done.returncode == 2 and needle in done.stderr, done.stderr

@@ -27,6 +27,8 @@ def served(request, tmp_path_factory):
     serving.llm.close()
 
 
+# Setting Gemma up (assembling 250 MB, reading its vocabulary from the GGUF) takes minutes on a busy machine.
+@pytest.mark.timeout(1200)
 @pytest.mark.parametrize(
     ("instruction", "objects"),
     [

@@ -42,7 +42,10 @@ class Supervision:
     """How supervisord treats every process of the stack."""
 
     # A process that exits sooner has not started: it is tried again after 1 s, 2 s, ... (supervisord's backoff).
-    start_s: int = 2
+    # Generous, because a service that fails at start-up (a missing model file) spends seconds importing first,
+    # more on a busy machine; one that outlives this before it exits counts as started, and supervisord would
+    # restart it for ever instead of giving up on it.
+    start_s: int = 10
     # Failed starts in a row before supervisord gives up on a process (state FATAL).
     retries: int = 3
     # SIGTERM, then SIGKILL of the process group after this long.

@@ -67,15 +67,42 @@ class Processes:
             self.stop(name)
 
 
-def wait_alive(session, service: str, count: int = 1, timeout: float = 60.0) -> list[str]:
-    """Block until ``count`` instances of ``service`` hold liveliness tokens; return their ids."""
-    live = bus.LiveSet(session, f"tapa/alive/{service}/*")
+def router_tokens(session, prefix: str = "tapa/alive/**", timeout: float = 10.0) -> set[str]:
+    """The liveliness tokens under ``prefix`` in the router's own table now (a liveliness query)."""
+    return {str(r.ok.key_expr) for r in session.liveliness().get(prefix, timeout=timeout) if r.ok is not None}
+
+
+def _wait_for_tokens(session, prefix: str, enough, timeout: float) -> set[str] | None:
+    """The tokens under ``prefix`` once ``enough(tokens)`` holds, or None at the deadline.
+
+    A liveliness subscriber with history answers at once, but on a busy machine one declared just as a
+    token arrives at the router was seen to miss it for good (a run of make test-stress): the router's
+    own table, asked once a second, is the authority.
+    """
+    live = bus.LiveSet(session, prefix)
+    deadline = time.monotonic() + timeout
     try:
-        if not live.wait_for(lambda keys: len(keys) >= count, timeout):
-            raise TimeoutError(f"{service}: {len(live.keys())}/{count} instances alive after {timeout}s")
-        return live.instances(service)
+        while True:
+            left = deadline - time.monotonic()
+            if live.wait_for(enough, min(1.0, max(left, 0.0))):
+                return live.keys()
+            seen = router_tokens(session, prefix, timeout=max(1.0, min(left, 10.0)))
+            if enough(seen):
+                return seen
+            if time.monotonic() >= deadline:
+                return None
     finally:
         live.close()
+
+
+def wait_alive(session, service: str, count: int = 1, timeout: float = 60.0) -> list[str]:
+    """Block until ``count`` instances of ``service`` hold liveliness tokens; return their ids."""
+    prefix = f"tapa/alive/{service}/*"
+    found = _wait_for_tokens(session, prefix, lambda keys: len(keys) >= count, timeout)
+    if found is None:
+        seen = router_tokens(session, prefix)
+        raise TimeoutError(f"{service}: {len(seen)}/{count} instances alive after {timeout}s: {sorted(seen)}")
+    return bus.instances_of(found, service)
 
 
 def wait_tokens(session, tokens: set[str] | list[str], timeout: float = 30.0) -> None:
@@ -85,12 +112,9 @@ def wait_tokens(session, tokens: set[str] | list[str], timeout: float = 30.0) ->
     one link, so once the token has reached the router those declarations are in effect there too.
     """
     wanted = set(tokens)
-    live = bus.LiveSet(session)
-    try:
-        if not live.wait_for(lambda alive: wanted <= alive, timeout):
-            raise TimeoutError(f"liveliness tokens not seen after {timeout} s: {sorted(wanted - live.keys())}")
-    finally:
-        live.close()
+    if _wait_for_tokens(session, "tapa/alive/**", lambda alive: wanted <= alive, timeout) is None:
+        missing = sorted(wanted - router_tokens(session))
+        raise TimeoutError(f"liveliness tokens not seen after {timeout} s: {missing}")
 
 
 def router_has_caught_up(session, timeout: float = 10.0) -> None:

@@ -52,7 +52,7 @@ OBJECT_TYPES: tuple[str, ...] = (
 
 
 # AI2-THOR's interaction flags per type, by majority over the 120 floor plans' instances (a Chair
-# is a receptacle in 115 of 122; tests/shared/test_ithor.py recomputes them from procthor's
+# is a receptacle in 115 of 122; tests/train/test_type_flags.py recomputes them from procthor's
 # metadata). A world built from an object list, which has types but no instances, takes these.
 PICKUPABLE = frozenset(
     {"AlarmClock", "AluminumFoil", "Apple", "BaseballBat", "BasketBall", "Book", "Boots", "Bottle", "Bowl", "Box",

@@ -31,6 +31,7 @@ def bus_env(endpoint: str, **extra: str) -> dict[str, str]:
     env = dict(os.environ)
     env["TAPA_BUS_CONNECT"] = endpoint
     env["PATH"] = f"{VENV_BIN}{os.pathsep}{env.get('PATH', '')}"
+    env["PYTHONFAULTHANDLER"] = "1"  # a child that crashes in native code leaves its Python stack in its log
     env.update(extra)
     return env
 

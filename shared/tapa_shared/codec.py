@@ -6,6 +6,7 @@ service can always turn bad input into an error reply and keep serving.
 
 from __future__ import annotations
 
+import threading
 from typing import Any, Literal, TypeVar
 
 import msgspec
@@ -58,6 +59,28 @@ def encode(message: Any, fmt: Format = "msgpack") -> bytes:
     return _msgpack_encoder.encode(message)
 
 
+_decoders: dict[tuple[str, Any], Any] = {}
+_decoders_lock = threading.Lock()
+
+
+def _decoder(fmt: Format, kind: Any) -> Any:
+    """One msgspec decoder per (format, type), built under a lock.
+
+    msgspec builds a type's decoding information on its first use; four threads of the explorer doing so
+    at once for the same reply type crashed the process (SIGSEGV in ``msgspec.msgpack.decode``, seen under
+    load). A built decoder is safe to share between threads.
+    """
+    key = (fmt, kind)
+    decoder = _decoders.get(key)
+    if decoder is None:
+        with _decoders_lock:
+            decoder = _decoders.get(key)
+            if decoder is None:
+                module = msgspec.json if fmt == "json" else msgspec.msgpack
+                decoder = _decoders[key] = module.Decoder(kind)
+    return decoder
+
+
 def decode(data: bytes, kind: type[T], fmt: Format = "msgpack", max_bytes: int = DEFAULT_MAX_BYTES) -> T:
     """Decode and validate ``data`` as ``kind`` (a Message class or a union of them)."""
     if len(data) > max_bytes:
@@ -66,9 +89,8 @@ def decode(data: bytes, kind: type[T], fmt: Format = "msgpack", max_bytes: int =
             f"payload of {len(data)} bytes is over the limit of {max_bytes} bytes",
             {"size": len(data), "limit": max_bytes},
         )
-    module = msgspec.json if fmt == "json" else msgspec.msgpack
     try:
-        envelope = module.decode(data, type=_Envelope)
+        envelope = _decoder(fmt, _Envelope).decode(data)
     except msgspec.ValidationError as exc:
         raise TapaError(ErrorCode.INVALID, f"message is not an object with an integer 'v': {exc}") from None
     except (msgspec.DecodeError, RecursionError, UnicodeDecodeError) as exc:
@@ -80,7 +102,7 @@ def decode(data: bytes, kind: type[T], fmt: Format = "msgpack", max_bytes: int =
             {"got": envelope.v, "want": SCHEMA_VERSION},
         )
     try:
-        return module.decode(data, type=kind)
+        return _decoder(fmt, kind).decode(data)
     except msgspec.ValidationError as exc:
         raise TapaError(ErrorCode.INVALID, f"invalid message: {exc}") from None
     except (msgspec.DecodeError, RecursionError, UnicodeDecodeError) as exc:

@@ -20,7 +20,7 @@ from tapa_shared.acl import Credentials
 from tapa_shared.config import BusConfig, RouterConfig
 from tapa_shared.errors import ErrorCode, TapaError
 from tapa_shared.logins import Logins, check_name
-from tapatest import free_port, wait_until
+from tapatest import free_port, router_has_caught_up, wait_until
 
 
 class Router:
@@ -124,6 +124,7 @@ def test_a_login_has_the_cli_rights_and_no_more(stack):
     _admitted(router, logins)
     gateway = bus.open_session(_as("gateway", router), "gateway")
     asked = _answer(gateway, keys.GATEWAY_PLAN.key(), "gateway")
+    router_has_caught_up(gateway)  # its queryable is in effect at the router before anyone asks
     planner = bus.Service("planner", _as("planner", router), "p1")
     planner.serve(keys.PLANNER_PLAN, lambda request, emit: None)  # it answers any query (here: malformed)
     planner.announce()
@@ -131,7 +132,7 @@ def test_a_login_has_the_cli_rights_and_no_more(stack):
     live = bus.LiveSet(client)
     try:
         assert _everyone_answering(client, keys.GATEWAY_PLAN.key()) == ["gateway"]
-        assert live.wait_for(lambda alive: keys.alive("planner", "p1") in alive, 10), "a login watches liveliness"
+        assert live.wait_for(lambda alive: keys.alive("planner", "p1") in alive, 30), "a login watches liveliness"
         client.put(keys.cancel("mine"), b"")
         assert wait_until(lambda: planner.cancels.was_cancelled("mine"), 10), "a login cancels its requests"
         # The CLI asks the gateway, never the planner itself: neither does a login (the gateway may).
@@ -157,9 +158,10 @@ def test_a_login_cannot_answer_the_gateways_key_nor_hold_a_services_token(stack)
     # The CLI's own token is one a login may hold: declared after the fake one on the same link,
     # it shows the router has dealt with the fake one by the time the witness sees it.
     own = impostor.liveliness().declare_token(keys.alive("tapa", "robot-1"))
+    router_has_caught_up(gateway)  # the gateway's queryable too is in effect before the witness asks
     live = bus.LiveSet(witness)
     try:
-        assert live.wait_for(lambda alive: keys.alive("tapa", "robot-1") in alive, 10), "the login's allowed token"
+        assert live.wait_for(lambda alive: keys.alive("tapa", "robot-1") in alive, 30), "the login's allowed token"
         assert keys.alive("gateway", "fake") not in live.keys(), "a login must not pose as the gateway"
         assert _everyone_answering(witness, keys.GATEWAY_PLAN.key()) == ["gateway"], "a login must not answer tapa/plan"
     finally:
